@@ -1,0 +1,364 @@
+"""The BIP extended Kalman filter over ``s = [phase, phase velocity, weights]`` (paper Eqs. 3-6).
+
+Structure exploited (exact, not an approximation):
+
+* the state splits into an *active* part ``a = [phase, phase velocity, observed weights]``
+  and the *controlled* weights ``c``. The transition ``G`` touches only phase and phase
+  velocity, and the measurement Jacobian ``H`` (Eq. 5) has non-zero columns only in ``a``:
+  the controlled DoFs are not measured at run time, so they are simply absent from ``H``;
+* hence every step needs only ``P_aa`` (m x m, m = 2 + observed weights) and the
+  cross-covariance ``P_ac`` (m x n_c); an update costs O(m^2 D_o + m n_c D_o) instead of the
+  dense O(n^2 D_o) (or O(n^3));
+* the controlled block ``P_cc`` never enters an update; it changes only by the low-rank
+  terms ``-V V'`` of each update. These are stacked and folded in lazily: into the per-DoF
+  diagonal blocks (all a prediction's uncertainty needs) when a rollout asks for its standard
+  deviation or the stack reaches ``pending_limit`` columns (so memory stays bounded), and
+  into the full ``P_cc`` only when ``FilterConfig.full_covariance`` is set.
+
+``P_aa`` is updated as ``P - X X'`` with ``X = P H' L^-T`` (``S = L L'``): the standard
+form written as a symmetric low-rank downdate, symmetrised after each step (the Joseph form
+is available with ``FilterConfig.joseph``; for the optimal gain both are identical). The
+cross-covariance and the controlled block use the same ``X``. The phase mean is
+clipped to [0, 1] and the phase-velocity mean to >= 0 after every step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg.blas import dgemm
+from scipy.linalg.lapack import dpotrf, dtrtri
+
+from .model import BipModel
+
+
+@dataclass
+class FilterConfig:
+    """Run-time knobs of the filter (not part of the model)."""
+
+    phase_accel_noise: float = 1e-3      # white-noise phase acceleration spectral density (1/s^3)
+    measurement_noise_scale: float = 1.0  # multiplies the model's per-DoF noise variances
+    initial_phase: float = 0.0
+    max_rollout_samples: int = 2000       # cap of a rollout by time step when phase velocity ~ 0
+    min_phase_velocity: float = 0.0       # the phase velocity is kept >= this (1/s)
+    full_covariance: bool = False         # also maintain the full controlled covariance block
+    pending_limit: int = 256              # low-rank columns stacked before they are folded in
+    joseph: bool = False                  # Joseph-form update of the active block (slower)
+
+    def validate(self) -> None:
+        for name in ('phase_accel_noise', 'measurement_noise_scale', 'min_phase_velocity'):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f'filter config {name} must be a finite number >= 0, got {v}')
+        if self.measurement_noise_scale <= 0:
+            raise ValueError('filter config measurement_noise_scale must be > 0')
+        if not 0.0 <= self.initial_phase <= 1.0:
+            raise ValueError(f'filter config initial_phase must lie in [0, 1], got {self.initial_phase}')
+        if int(self.pending_limit) < 1:
+            raise ValueError('filter config pending_limit must be >= 1')
+        if int(self.max_rollout_samples) < 2:
+            raise ValueError('filter config max_rollout_samples must be >= 2')
+
+
+@dataclass
+class Rollout:
+    """A predicted trajectory from the current phase to 1."""
+
+    phases: np.ndarray              # (N,)
+    times: np.ndarray               # (N,) s from now (inf where the phase velocity is 0)
+    controlled: np.ndarray          # (N, D_c) data units
+    controlled_std: np.ndarray | None   # (N, D_c) or None
+    observed: np.ndarray            # (N, D_o) data units (for display)
+
+
+def process_noise(dt: float, q: float) -> np.ndarray:
+    """Discrete white-noise-acceleration covariance of (phase, phase velocity) over ``dt``."""
+    return q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+
+
+class BipFilter:
+    """Structured EKF; feed it observed DoFs with :meth:`assimilate`, ask :meth:`rollout`."""
+
+    def __init__(self, model: BipModel, config: FilterConfig | None = None) -> None:
+        self.model = model
+        self.config = config or FilterConfig()
+        self.config.validate()
+        m = model
+        self._obs = m.observed_idx
+        self._ctl = m.controlled_idx
+        self._obs_w = m.weight_index(self._obs)      # model weight indices, observed DoFs
+        self._ctl_w = m.weight_index(self._ctl)
+        self._n_o = self._obs_w.size
+        self._n_a = 2 + self._n_o
+        self._n_c = self._ctl_w.size
+        # DoFs grouped by identical basis, so each basis is evaluated once per phase:
+        # (basis, columns among the observed/controlled DoFs, (k, B) weight indices).
+        self._obs_groups = _basis_groups(m, self._obs)     # indices into the observed weights
+        self._ctl_groups = _basis_groups(m, self._ctl)     # indices into the controlled weights
+        self._z_off = m.offset[self._obs].copy()
+        self._z_inv_scale = 1.0 / m.scale[self._obs]
+        n_a = 2 + m.weight_index(self._obs).size
+        # Flat indices of each observed DoF's weight block in H (row-major, per group), so
+        # np.put can write the basis row into all of them (values repeat cyclically).
+        self._obs_update_groups = [
+            (b, rows, widx, (rows[:, None] * n_a + 2 + widx).ravel())
+            for b, rows, widx in self._obs_groups]
+        self._R_diag = m.noise_var[self._obs] * self.config.measurement_noise_scale
+        self._R = np.diag(self._R_diag)
+        self._pending_limit = int(self.config.pending_limit)
+        self._H = np.zeros((self._obs.size, self._n_a))
+        self._q_dt, self._q = None, None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, phase_velocity: float | None = None) -> None:
+        """Back to the prior (a new interaction)."""
+        m = self.model
+        self._mu_a = np.empty(self._n_a)
+        self._mu_a[0] = self.config.initial_phase
+        self._mu_a[1] = m.phase_velocity_mean if phase_velocity is None else phase_velocity
+        self._mu_a[2:] = m.mean_w[self._obs_w]
+        self._mu_c = m.mean_w[self._ctl_w].copy()
+        self._P_aa = np.zeros((self._n_a, self._n_a))
+        self._P_aa[0, 0] = m.phase_var
+        self._P_aa[1, 1] = m.phase_velocity_var
+        self._P_aa[2:, 2:] = m.cov_w[np.ix_(self._obs_w, self._obs_w)]
+        self._P_ac = np.zeros((self._n_a, self._n_c))
+        self._P_ac[2:, :] = m.cov_w[np.ix_(self._obs_w, self._ctl_w)]
+        cc = m.cov_w[np.ix_(self._ctl_w, self._ctl_w)]
+        self._P_cc = cc.copy() if self.config.full_covariance else None
+        # Per-DoF diagonal blocks of P_cc, per basis group: (k, B, B) with local indices.
+        self._blocks = []
+        for _, _, widx in self._ctl_groups:
+            self._blocks.append(cc[widx[:, :, None], widx[:, None, :]].copy())
+        self._pending: list[np.ndarray] = []
+        self._pending_cols = 0
+        self.n_updates = 0
+        self.time = 0.0
+
+    @property
+    def phase(self) -> float:
+        return float(self._mu_a[0])
+
+    @property
+    def phase_velocity(self) -> float:
+        return float(self._mu_a[1])
+
+    @property
+    def phase_std(self) -> float:
+        return math.sqrt(max(self._P_aa[0, 0], 0.0))
+
+    @property
+    def phase_velocity_std(self) -> float:
+        return math.sqrt(max(self._P_aa[1, 1], 0.0))
+
+    def mean(self) -> np.ndarray:
+        """State mean in model order ``[phase, phase velocity, w (DoF-major)]`` (scaled units)."""
+        out = np.empty(2 + self.model.n_weights)
+        out[:2] = self._mu_a[:2]
+        out[2 + self._obs_w] = self._mu_a[2:]
+        out[2 + self._ctl_w] = self._mu_c
+        return out
+
+    def covariance(self) -> np.ndarray:
+        """Full state covariance in model order; needs ``FilterConfig.full_covariance``."""
+        if self._P_cc is None:
+            raise RuntimeError('covariance() needs FilterConfig(full_covariance=True)')
+        self._fold_pending()
+        n = 2 + self.model.n_weights
+        a_idx = np.concatenate([[0, 1], 2 + self._obs_w])
+        c_idx = 2 + self._ctl_w
+        P = np.empty((n, n))
+        P[np.ix_(a_idx, a_idx)] = self._P_aa
+        P[np.ix_(a_idx, c_idx)] = self._P_ac
+        P[np.ix_(c_idx, a_idx)] = self._P_ac.T
+        P[np.ix_(c_idx, c_idx)] = self._P_cc
+        return P
+
+    # ------------------------------------------------------------------ filtering
+    def predict(self, dt: float) -> None:
+        """Propagate by ``dt`` seconds with the constant-velocity phase model (Eq. 3-4)."""
+        if not (math.isfinite(dt) and dt >= 0):
+            raise ValueError(f'dt must be a finite number >= 0, got {dt}')
+        if dt == 0:
+            return
+        mu, P, Pac = self._mu_a, self._P_aa, self._P_ac
+        mu[0] += dt * mu[1]
+        P[0, :] += dt * P[1, :]
+        P[:, 0] += dt * P[:, 1]
+        if dt != self._q_dt:
+            self._q_dt, self._q = dt, process_noise(dt, self.config.phase_accel_noise)
+        P[:2, :2] += self._q
+        Pac[0, :] += dt * Pac[1, :]
+        self._clip()
+        self.time += dt
+
+    def update(self, y_obs: np.ndarray) -> None:
+        """Measurement update with the observed DoFs (data units, model's observed order)."""
+        y = np.asarray(y_obs, dtype=float).reshape(-1)
+        if y.shape[0] != self._z_off.shape[0]:
+            raise ValueError(f'expected {self._z_off.shape[0]} observed values, got {y.shape[0]}')
+        if not np.isfinite(y).all():
+            raise ValueError('observation contains NaN or inf')
+        z = (y - self._z_off) * self._z_inv_scale
+        mu = self._mu_a
+        H = self._H
+        phase = mu[0]
+        h = np.empty(self._obs.size)
+        w_obs = mu[2:]
+        for basis, rows, widx, flat in self._obs_update_groups:
+            v, dv = basis.values_and_derivatives(phase)
+            w = w_obs[widx]                                  # (k, B)
+            h[rows] = w @ v
+            H[rows, 0] = w @ dv
+            np.put(H, flat, v)                               # v into each row's weight block
+        P = self._P_aa
+        PHt_a = P @ H.T                      # (m, D_o)
+        PHt_c = (H @ self._P_ac).T           # (n_c, D_o)
+        S = H @ PHt_a + self._R
+        # S = L L'; with X = PHt L^-T the gain is K = X L^-1 and K S K' = X X'.
+        L, info = dpotrf(S, lower=1, clean=1)
+        if info != 0:
+            raise np.linalg.LinAlgError('innovation covariance is not positive definite')
+        Linv, _ = dtrtri(L, lower=1)
+        Xa = PHt_a @ Linv.T
+        Xc = PHt_c @ Linv.T
+        white = Linv @ (z - h)
+        mu += Xa @ white
+        self._mu_c += Xc @ white
+        if self.config.joseph:
+            Ka = Xa @ Linv
+            A = -Ka @ H
+            A.flat[::self._n_a + 1] += 1.0
+            P = A @ P @ A.T + (Ka * self._R_diag) @ Ka.T
+        else:
+            # Standard form in its symmetric low-rank shape, P - K S K' = P - X X'. X @ X.T
+            # is computed by a symmetric rank-k BLAS kernel, so P stays exactly symmetric.
+            P = P - Xa @ Xa.T
+        if self.config.joseph or self.n_updates % 64 == 0:
+            P = 0.5 * (P + P.T)
+        self._P_aa = P
+        # P_ac -= Xa Xc', in place: P_ac' is an F-ordered view, updated as P_ca -= Xc Xa'.
+        dgemm(-1.0, Xc, Xa, beta=1.0, c=self._P_ac.T, trans_b=1, overwrite_c=1)
+        self._pending.append(Xc)
+        self._pending_cols += Xc.shape[1]
+        if self._pending_cols >= self._pending_limit:
+            self._fold_pending()
+        self._clip()
+        self.n_updates += 1
+
+    def assimilate(self, y_obs: np.ndarray, dt: float) -> None:
+        """Predict by ``dt`` seconds, then update with one observation."""
+        self.predict(dt)
+        self.update(y_obs)
+
+    def _clip(self) -> None:
+        mu = self._mu_a
+        if mu[0] < 0.0:
+            mu[0] = 0.0
+        elif mu[0] > 1.0:
+            mu[0] = 1.0
+        if mu[1] < self.config.min_phase_velocity:
+            mu[1] = self.config.min_phase_velocity
+
+    def fold(self) -> None:
+        """Bring the controlled covariance block up to date now (e.g. between observations)."""
+        self._fold_pending()
+
+    def _fold_pending(self) -> None:
+        if not self._pending:
+            return
+        V = np.concatenate(self._pending, axis=1) if len(self._pending) > 1 else self._pending[0]
+        for blocks, (_, _, widx) in zip(self._blocks, self._ctl_groups):
+            Vg = V[widx]                                   # (k, B, K)
+            blocks -= np.einsum('kbi,kci->kbc', Vg, Vg)
+            blocks += blocks.transpose(0, 2, 1)
+            blocks *= 0.5
+        if self._P_cc is not None:
+            self._P_cc -= V @ V.T
+            self._P_cc = 0.5 * (self._P_cc + self._P_cc.T)
+        self._pending.clear()
+        self._pending_cols = 0
+
+    # ------------------------------------------------------------------ prediction
+    def rollout(self, n_samples: int | None = None, time_step: float | None = None,
+                lookahead_s: float = 0.0, with_std: bool = False) -> Rollout:
+        """Predicted trajectory from the current phase (plus ``lookahead_s``) to phase 1.
+
+        Give either ``n_samples`` (evenly spaced in phase, both ends included) or
+        ``time_step`` (seconds; the phase velocity maps phase to time, capped at
+        ``config.max_rollout_samples``).
+        """
+        phi, vel = self.phase, self.phase_velocity
+        start = min(max(phi + vel * max(lookahead_s, 0.0), 0.0), 1.0)
+        if (n_samples is None) == (time_step is None):
+            raise ValueError('give exactly one of n_samples or time_step')
+        if n_samples is not None:
+            n = int(n_samples)
+            if n < 1:
+                raise ValueError(f'n_samples must be >= 1, got {n_samples}')
+            phases = np.linspace(start, 1.0, n) if n > 1 else np.array([start])
+            with np.errstate(divide='ignore', invalid='ignore'):
+                times = np.where(vel > 0, (phases - phi) / max(vel, 1e-300), np.inf)
+            times[phases == phi] = 0.0
+        else:
+            if not (math.isfinite(time_step) and time_step > 0):
+                raise ValueError(f'time_step must be > 0, got {time_step}')
+            step = vel * time_step
+            cap = int(self.config.max_rollout_samples)
+            n = cap if step <= 0 else min(cap, int(math.ceil((1.0 - start) / step - 1e-9)) + 1)
+            n = max(n, 1)
+            times = lookahead_s + time_step * np.arange(n)
+            phases = np.minimum(start + step * np.arange(n), 1.0)
+        return self._evaluate(phases, times, with_std)
+
+    def state_at_phase(self) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted (controlled, observed) values at the current phase, data units."""
+        r = self._evaluate(np.array([self.phase]), np.zeros(1), False)
+        return r.controlled[0], r.observed[0]
+
+    def _evaluate(self, phases: np.ndarray, times: np.ndarray, with_std: bool) -> Rollout:
+        m = self.model
+        n = phases.shape[0]
+        ctl = np.empty((n, self._ctl.size))
+        std = np.empty((n, self._ctl.size)) if with_std else None
+        if with_std:
+            self._fold_pending()
+        cache: dict = {}
+        for g, (basis, cols, widx) in enumerate(self._ctl_groups):
+            Phi = cache.get(basis)
+            if Phi is None:
+                Phi = cache[basis] = basis.values(phases)        # (n, B)
+            ctl[:, cols] = Phi @ self._mu_c[widx].T               # (n, B) @ (B, k)
+            if with_std:
+                var = np.einsum('nb,kbc,nc->nk', Phi, self._blocks[g], Phi, optimize=True)
+                std[:, cols] = np.sqrt(np.maximum(var, 0.0))
+        obs = np.empty((n, self._obs.size))
+        w_obs = self._mu_a[2:]
+        for basis, cols, widx in self._obs_groups:
+            Phi = cache.get(basis)
+            if Phi is None:
+                Phi = cache[basis] = basis.values(phases)
+            obs[:, cols] = Phi @ w_obs[widx].T
+        ctl *= m.scale[self._ctl]
+        ctl += m.offset[self._ctl]
+        obs = m.offset[self._obs] + m.scale[self._obs] * obs
+        if with_std:
+            std *= m.scale[self._ctl]
+        return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
+
+
+def _basis_groups(model: BipModel, dofs: np.ndarray) -> list[tuple]:
+    """Group ``dofs`` by identical basis: ``(basis, columns, (k, B) weight indices)``.
+
+    Columns index ``dofs``; weight indices index the concatenated weights of ``dofs``.
+    """
+    groups: dict = {}
+    start = 0
+    for j, d in enumerate(dofs):
+        nb = model.bases[d].n_basis
+        groups.setdefault(model.bases[d], []).append((j, np.arange(start, start + nb)))
+        start += nb
+    return [(b, np.array([j for j, _ in items]), np.stack([ix for _, ix in items]))
+            for b, items in groups.items()]
