@@ -6,7 +6,7 @@ from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
 
 from dense_ekf import DenseEkf
-from synthetic import make_demos, sample_demo
+from bip_ros.core.synthetic import make_demos, sample_demo
 
 RATE = 30.0
 

@@ -1,4 +1,4 @@
-"""Synthetic interactions with a known latent structure, for the core's tests."""
+"""Synthetic interactions with a known latent structure (tests and the README demo data)."""
 import numpy as np
 
 
@@ -37,3 +37,20 @@ def sample_demo(T, a, M, rng=None, noise=0.01):
     ctl = np.stack([ctl_amp[j] * shape_ctl(phase, j) for j in range(len(ctl_amp))], axis=1)
     y = np.concatenate([obs, ctl], axis=1)
     return y + noise * rng.normal(size=y.shape), a
+
+
+def write_csv_set(out, n_train=40, n_test=10, n_obs=2, n_ctl=3, seed=0):
+    """Write ``train/*.csv`` and ``test/*.csv`` (no header; observed columns first).
+
+    The small data set the README's first command trains and evaluates on, so that the
+    project can run end to end with no outside data.
+    """
+    from pathlib import Path
+
+    out = Path(out)
+    demos, M, _ = make_demos(n_demos=n_train + n_test, n_obs=n_obs, n_ctl=n_ctl, seed=seed)
+    for sub, chunk in (('train', demos[:n_train]), ('test', demos[n_train:])):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+        for i, d in enumerate(chunk):
+            np.savetxt(out / sub / f'demo{i:03d}.csv', d, delimiter=',', fmt='%.9g')
+    return n_train, n_test
