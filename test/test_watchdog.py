@@ -53,6 +53,7 @@ class Run:
     def __init__(self, lim, sup, t0=0.0):
         self.lim, self.sup, self.t = lim, sup, t0
         self.prev = lim.output
+        self.prev_t = sup._last_now   # time of any call made before the harness took over
         self.log = []   # (t, out, state)
 
     def tick(self, reference, feed_ref=True, feed_state=True):
@@ -62,8 +63,10 @@ class Run:
         if feed_state:
             self.sup.feed_state(self.t)
         out, state = self.sup.target(reference, self.t)
+        dt = 0.0 if self.prev_t is None else min(max(self.t - self.prev_t, 0.0), self.lim.max_dt_s)
+        self.prev_t = self.t
         assert np.all(out >= self.lim.min_pa) and np.all(out <= self.lim.max_pa)
-        assert np.all(np.abs(out - self.prev) <= self.lim.max_rate_pa_s * DT + TOL)
+        assert np.all(np.abs(out - self.prev) <= self.lim.max_rate_pa_s * dt + TOL)
         self.prev = out
         self.log.append((self.t, out, state))
         return out, state
@@ -266,6 +269,23 @@ def test_nonfinite_or_backward_time_does_not_move_command():
     np.testing.assert_array_equal(out, out0)
     out, _ = sup.target(np.zeros(N), run.t - 1.0)       # clock went back
     np.testing.assert_array_equal(out, out0)
+
+
+def test_clock_jump_back_during_ramp_never_moves_away_from_safe():
+    lim, sup = make(ramp=0.5)
+    run = Run(lim, sup)
+    settle(run, REF)
+    for _ in range(int(0.45 / DT)):
+        run.tick(REF, feed_ref=False)                 # trip at ~1.3 s, ramping
+    assert sup.state is SafetyState.RAMP_TO_SAFE
+    dist = np.abs(run.prev - lim.safe_pa)
+    run.t -= 10.0                                     # clock jumps back 10 s
+    for _ in range(int(0.6 / DT)):
+        out, state = run.tick(REF, feed_ref=False)    # reference still missing
+        new = np.abs(out - lim.safe_pa)
+        assert np.all(new <= dist + TOL)
+        dist = new
+    assert state is SafetyState.SAFE
 
 
 @pytest.mark.parametrize('kw, match', [

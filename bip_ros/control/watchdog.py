@@ -239,7 +239,7 @@ class SafetySupervisor:
             if self._state is SafetyState.OK or self._ramp_t0 is None:
                 self._start_ramp(t)
         elif self._state is not SafetyState.OK:
-            if self._clear_since is None:
+            if self._clear_since is None or (t is not None and t < self._clear_since):
                 self._clear_since = t
             if t is not None and t - self._clear_since >= self.recover_hold_s:
                 self._state = SafetyState.OK
@@ -251,8 +251,8 @@ class SafetySupervisor:
             ref = self.limiter.output if reference is None else reference
             return self.limiter.apply(ref, dt), self._state
 
-        if self._ramp_t0 is None:
-            self._start_ramp(t)
+        if self._ramp_t0 is None or (t is not None and t < self._ramp_t0):
+            self._start_ramp(t)   # clock went back: restart from here, never back towards p0
         frac = 0.0
         if t is not None and self._ramp_t0 is not None:
             frac = min(1.0, max(0.0, (t - self._ramp_t0) / self.ramp_time_s))
