@@ -144,6 +144,7 @@ def test_invalid_measured_pressure_does_not_count_as_fresh():
     lim, sup = make()
     assert not sup.feed_state(0.0, np.full(N, np.nan))
     assert not sup.feed_state(0.0, np.zeros(3))
+    assert not sup.feed_state(0.0, ['a'] * N)
     assert sup.measured.stale(0.0)
     assert sup.feed_state(0.0, np.zeros(N))
     assert not sup.measured.stale(0.0)

@@ -130,7 +130,10 @@ class SafetySupervisor:
         ``pressures`` is given and is not ``n`` finite numbers. Latches the e-stop when a pressure
         exceeds ``overpressure_pa``."""
         if pressures is not None:
-            p = np.asarray(pressures, dtype=float).reshape(-1)
+            try:
+                p = np.asarray(pressures, dtype=float).reshape(-1)
+            except (TypeError, ValueError, OverflowError):
+                return False
             if p.size != self.limiter.n or not np.all(np.isfinite(p)):
                 return False
             if self.overpressure_pa is not None:
