@@ -76,6 +76,9 @@ START_TIME_KEY = 'bip_ros.start_time_ns'
 DEFAULT_CHUNK_SIZE = 64 * 1024
 
 
+_YamlLoader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
 class BagError(ValueError):
     """A bag that cannot be written or read; the message is one line naming the bag or file."""
 
@@ -273,7 +276,7 @@ def _read_metadata_yaml(bag: Path) -> dict | None:
     path = bag / 'metadata.yaml'
     try:
         with open(path, encoding='utf8') as fh:
-            dct = yaml.safe_load(fh)
+            dct = yaml.load(fh, Loader=_YamlLoader)
         info = dct['rosbag2_bagfile_information']
         return info if isinstance(info, dict) else None
     except Exception:
