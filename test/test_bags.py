@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bip_ros.io import bags
 from bip_ros.io.bags import (BagError, BagRecoveryWarning, find_bags, load_demonstration,
@@ -304,6 +306,24 @@ def test_truncated_bag_recovers_most_messages(tmp_path, written):
     assert 0.7 * len(rec.state_t) < len(got.state_t) < len(rec.state_t)
 
 
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(fraction=st.floats(0.0, 1.0), drop_yaml=st.booleans())
+def test_any_truncation_gives_a_prefix_or_bag_error(tmp_path_factory, written, fraction,
+                                                    drop_yaml):
+    src, rec = written
+    bag = copy_bag(src, tmp_path_factory.mktemp('cut') / 'bag')
+    size = (bag / 'demo.mcap').stat().st_size
+    with open(bag / 'demo.mcap', 'r+b') as fh:
+        fh.truncate(int(fraction * size))
+    if drop_yaml:
+        (bag / 'metadata.yaml').unlink()
+    got = _read_damaged(bag)
+    if got is not None:
+        for name in ('hand', 'reference', 'state'):
+            assert _is_prefix(getattr(got, f'{name}_t'), getattr(got, name),
+                              getattr(rec, f'{name}_t'), getattr(rec, name))
+
+
 def test_corrupted_bytes_never_raise_anything_but_bag_error(tmp_path, written):
     src, _ = written
     data = (src / 'demo.mcap').read_bytes()
@@ -413,6 +433,20 @@ def test_resample_linear_signals_exactly():
     assert min(ta[-1], tb[-1]) - t[-1] < 0.05
     np.testing.assert_allclose(out['a'], np.column_stack([2 * t + 1, -t]), atol=1e-9)
     np.testing.assert_allclose(out['b'][:, 0], 3 * t - 2, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31), rate=st.floats(1.0, 200.0),
+       slope=st.floats(-1e3, 1e3), offset=st.floats(-1e5, 1e5))
+def test_resample_reproduces_any_linear_signal(seed, rate, slope, offset):
+    rng = np.random.default_rng(seed)
+    ta = np.concatenate([[0.0, 3.0], rng.uniform(0.0, 3.0, 50)])  # unsorted on purpose
+    tb = np.concatenate([[0.2, 2.5], rng.uniform(0.2, 2.5, 80)])
+    t, out = resample({'a': (ta, slope * ta + offset), 'b': (tb, -tb)}, rate)
+    assert t[0] >= 0.2 - 1e-9 and t[-1] <= 2.5 + 1e-9
+    assert np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(out['a'][:, 0], slope * t + offset, atol=1e-6 * (1 + abs(offset)))
+    np.testing.assert_allclose(out['b'][:, 0], -t, atol=1e-9)
 
 
 def test_resample_sorts_and_drops_duplicate_stamps():

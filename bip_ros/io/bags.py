@@ -329,7 +329,7 @@ def _recover_with_mcap(bag: Path, topics: Sequence[str]) -> _Raw:
 
     files = _mcap_files(bag)
     if not files:
-        raise BagError(f'{bag}: no metadata.yaml that rosbags can use and no .mcap file')
+        raise BagError(f'{bag}: no .mcap file to read')
     messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in topics}
     types: dict[str, str] = {}
     custom = _custom_data(_read_metadata_yaml(bag))
