@@ -19,7 +19,6 @@ Nothing here imports ``rclpy``.
 """
 from __future__ import annotations
 
-import logging
 import math
 import os
 import re
@@ -53,8 +52,6 @@ __all__ = [
     'load_demonstration',
     'find_bags',
 ]
-
-log = logging.getLogger(__name__)
 
 HAND_TOPIC = '/human/right_hand'
 REFERENCE_TOPIC = '/pam/reference'
@@ -368,7 +365,9 @@ def _recover_with_mcap(bag: Path, topics: Sequence[str]) -> _Raw:
                         except Exception:
                             pass
         except Exception as exc:  # truncated, corrupt or unreadable: keep what came before
-            problems.append(f'{path}: {_one_line(exc)}')
+            why = ('cut off inside a record' if type(exc).__name__ == 'EndOfFile'
+                   else _one_line(exc))
+            problems.append(f'{path}: {why}')
             break  # later split files cannot be trusted to follow on
     total = sum(len(v) for v in messages.values())
     if total == 0 and problems:
@@ -396,7 +395,6 @@ def _read_raw(bag_dir, topics: Sequence[str]) -> _Raw:
         raise BagError(f'{exc}; rosbags: {reason}') from None
     except Exception as exc:  # pragma: no cover - defensive: never a traceback
         raise BagError(f'{bag}: unreadable ({_one_line(exc)}); rosbags: {reason}') from None
-    log.warning('%s: recovered with the streaming MCAP reader (%s)', bag, reason)
     warnings.warn(f'{bag}: damaged bag read up to its last complete chunk ({reason})',
                   BagRecoveryWarning, stacklevel=3)
     return raw
