@@ -35,8 +35,14 @@ class Sequence_:
 
 
 # ---------------------------------------------------------------------- inputs
-def _is_bag_like(path: Path) -> bool:
-    return path.is_dir()
+def _natural_key(path: Path):
+    import re
+    return [int(t) if t.isdigit() else t for t in re.split(r'(\d+)', path.name)]
+
+
+def _csv_folder(path: Path) -> list[Path]:
+    """CSV files directly in ``path`` (natural order), or [] if it holds none."""
+    return sorted((p for p in path.glob('*.csv') if p.is_file()), key=_natural_key)
 
 
 def load_inputs(inputs: Sequence[str], observed_columns: str | None, rate_hz: float,
@@ -49,7 +55,9 @@ def load_inputs(inputs: Sequence[str], observed_columns: str | None, rate_hz: fl
         path = Path(raw)
         if not path.exists():
             raise CliError(f'{raw}: no such file or directory')
-        if _is_bag_like(path):
+        if path.is_dir() and _csv_folder(path):
+            items.extend(('csv', p) for p in _csv_folder(path))
+        elif path.is_dir():
             from bip_ros.io.bags import find_bags
             items.extend(('bag', p) for p in find_bags(path))
         else:
@@ -98,7 +106,7 @@ def _add_train(sub) -> None:
     p = sub.add_parser('train', help='learn a BIP model from demonstrations',
                        description='Learn a BIP model from CSV files or rosbag2 (MCAP) bags.')
     p.add_argument('inputs', nargs='+', metavar='INPUT',
-                   help='CSV file, bag directory, or folder of bags')
+                   help='CSV file, folder of CSV files, bag directory, or folder of bags')
     p.add_argument('--out', required=True, help='model file to write (exactly this path)')
     p.add_argument('--observed-columns', metavar='A:B',
                    help='observed DoFs of CSV inputs, a Python slice (end exclusive)')

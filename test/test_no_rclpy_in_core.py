@@ -1,11 +1,12 @@
-"""The simulator and control modules stay ROS-free."""
+"""The core, io, simulator and control modules stay ROS-free (only bip_ros/nodes may use rclpy)."""
 import ast
 from pathlib import Path
 
 import pytest
 
 PKG = Path(__file__).resolve().parent.parent / 'bip_ros'
-FILES = sorted([*PKG.glob('sim/**/*.py'), *PKG.glob('control/**/*.py'), PKG / 'config.py'])
+FILES = sorted([*PKG.glob('core/**/*.py'), *PKG.glob('io/**/*.py'), *PKG.glob('sim/**/*.py'),
+                *PKG.glob('control/**/*.py'), PKG / 'config.py', PKG / 'paths.py', PKG / 'cli.py'])
 
 
 @pytest.mark.parametrize('path', FILES, ids=lambda p: str(p.relative_to(PKG)))
@@ -21,4 +22,5 @@ def test_module_does_not_import_rclpy(path):
 
 
 def test_there_are_modules_to_check():
-    assert any(p.name == 'plant.py' for p in FILES) and any(p.name == 'pid.py' for p in FILES)
+    names = {p.name for p in FILES}
+    assert {'plant.py', 'pid.py', 'filter.py', 'bags.py'} <= names
