@@ -33,8 +33,9 @@ def test_train_then_evaluate_writes_a_model_and_metrics(csv_set, tmp_path, capsy
                 'update_ms_mean', 'update_ms_p99'):
         assert key in agg and np.isfinite(agg[key])
     assert agg['phase_error_end'] < 0.15
-    # learned: beats the scale of the controlled signals by a wide margin
-    assert agg['rmse_50'] < 0.3
+    # learned: well below the spread of the controlled signals across the test demos
+    test = np.concatenate([np.loadtxt(p, delimiter=',') for p in (csv_set / 'test').glob('*.csv')])
+    assert agg['rmse_50'] < 0.5 * test[:, 2:].std()
 
 
 def test_evaluate_at_a_prediction_rate(csv_set, tmp_path):
