@@ -96,6 +96,8 @@ class BipFilter:
         # (basis, columns among the observed/controlled DoFs, (k, B) weight indices).
         self._obs_groups = _basis_groups(m, self._obs)     # indices into the observed weights
         self._ctl_groups = _basis_groups(m, self._ctl)     # indices into the controlled weights
+        self._ctl_scale, self._ctl_offset = m.scale[self._ctl].copy(), m.offset[self._ctl].copy()
+        self._obs_scale, self._obs_offset = m.scale[self._obs].copy(), m.offset[self._obs].copy()
         self._z_off = m.offset[self._obs].copy()
         self._z_inv_scale = 1.0 / m.scale[self._obs]
         n_a = 2 + m.weight_index(self._obs).size
@@ -298,10 +300,16 @@ class BipFilter:
             n = int(n_samples)
             if n < 1:
                 raise ValueError(f'n_samples must be >= 1, got {n_samples}')
-            phases = np.linspace(start, 1.0, n) if n > 1 else np.array([start])
-            with np.errstate(divide='ignore', invalid='ignore'):
-                times = np.where(vel > 0, (phases - phi) / max(vel, 1e-300), np.inf)
-            times[phases == phi] = 0.0
+            if n > 1:
+                phases = np.arange(n) * ((1.0 - start) / (n - 1)) + start
+                phases[-1] = 1.0
+            else:
+                phases = np.array([start])
+            if vel > 0:
+                times = (phases - phi) * (1.0 / vel)
+            else:
+                times = np.full(n, np.inf)
+                times[phases == phi] = 0.0
         else:
             if not (math.isfinite(time_step) and time_step > 0):
                 raise ValueError(f'time_step must be > 0, got {time_step}')
@@ -313,6 +321,10 @@ class BipFilter:
             phases = np.minimum(start + step * np.arange(n), 1.0)
         return self._evaluate(phases, times, with_std)
 
+    def _ctl_w_mat(self, widx: np.ndarray) -> np.ndarray:
+        """Controlled weights as a (B, k) matrix; a reshape view when DoFs share one basis."""
+        return self._mu_c.reshape(widx.shape).T
+
     def state_at_phase(self) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (controlled, observed) values at the current phase, data units."""
         r = self._evaluate(np.array([self.phase]), np.zeros(1), False)
@@ -321,7 +333,7 @@ class BipFilter:
     def _evaluate(self, phases: np.ndarray, times: np.ndarray, with_std: bool) -> Rollout:
         m = self.model
         n = phases.shape[0]
-        ctl = np.empty((n, self._ctl.size))
+        ctl = np.empty((n, self._ctl.size)) if len(self._ctl_groups) > 1 else None
         std = np.empty((n, self._ctl.size)) if with_std else None
         if with_std:
             self._fold_pending()
@@ -330,22 +342,31 @@ class BipFilter:
             Phi = cache.get(basis)
             if Phi is None:
                 Phi = cache[basis] = basis.values(phases)        # (n, B)
-            ctl[:, cols] = Phi @ self._mu_c[widx].T               # (n, B) @ (B, k)
+            if len(self._ctl_groups) == 1:
+                ctl = Phi @ self._ctl_w_mat(widx)                 # columns already in order
+            else:
+                ctl[:, cols] = Phi @ self._mu_c[widx].T           # (n, B) @ (B, k)
             if with_std:
                 var = np.einsum('nb,kbc,nc->nk', Phi, self._blocks[g], Phi, optimize=True)
                 std[:, cols] = np.sqrt(np.maximum(var, 0.0))
-        obs = np.empty((n, self._obs.size))
         w_obs = self._mu_a[2:]
-        for basis, cols, widx in self._obs_groups:
+        if len(self._obs_groups) == 1:
+            basis, _, widx = self._obs_groups[0]
             Phi = cache.get(basis)
-            if Phi is None:
-                Phi = cache[basis] = basis.values(phases)
-            obs[:, cols] = Phi @ w_obs[widx].T
-        ctl *= m.scale[self._ctl]
-        ctl += m.offset[self._ctl]
-        obs = m.offset[self._obs] + m.scale[self._obs] * obs
+            obs = (Phi if Phi is not None else basis.values(phases)) @ w_obs[widx].T
+        else:
+            obs = np.empty((n, self._obs.size))
+            for basis, cols, widx in self._obs_groups:
+                Phi = cache.get(basis)
+                if Phi is None:
+                    Phi = cache[basis] = basis.values(phases)
+                obs[:, cols] = Phi @ w_obs[widx].T
+        ctl *= self._ctl_scale
+        ctl += self._ctl_offset
+        obs *= self._obs_scale
+        obs += self._obs_offset
         if with_std:
-            std *= m.scale[self._ctl]
+            std *= self._ctl_scale
         return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
 
 
