@@ -120,6 +120,8 @@ def _add_train(sub) -> None:
     p.add_argument('--no-scale', action='store_true', help='do not standardise DoFs')
     p.add_argument('--shrinkage', type=float, default=None,
                    help='fixed covariance shrinkage in [0, 1] (default: Schäfer-Strimmer optimal)')
+    p.add_argument('--noise-inflation', type=float, default=None,
+                   help='multiply the fitted measurement noise variance (default 25)')
     p.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     p.set_defaults(func=cmd_train)
 
@@ -135,7 +137,9 @@ def cmd_train(args) -> int:
     model = BipModel.train([s.data for s in seqs], first.observed_idx, dof_names=first.dof_names,
                            units=first.units, sample_rate_hz=first.rate_hz, n_basis=args.n_basis,
                            width=args.width, scale=not args.no_scale, shrinkage=args.shrinkage,
-                           info={'sources': len(seqs)})
+                           info={'sources': len(seqs)},
+                           **({} if args.noise_inflation is None
+                              else {'noise_inflation': args.noise_inflation}))
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise CliError(f'{out.parent}: output directory does not exist')

@@ -47,6 +47,12 @@ class TrainingConfig:
     phase_std: float = 0.01                  # prior std of the initial phase
     min_phase_velocity_rel_std: float = 0.25  # floor of the phase-velocity prior std (x mean)
     min_noise_rel_std: float = 1e-3          # floor of the measurement noise std (x DoF std)
+    # The basis-fit residuals underestimate the observation noise an EKF should assume
+    # (linearisation error in phase, timing variability between demonstrations): their
+    # variance is multiplied by this factor (25 = std x 5). Chosen on the simulated training
+    # set (phase collapse at 1, best phase and RMSE at 25-100) and checked on intprim's
+    # handwritten demonstrations (best at 10-25).
+    noise_inflation: float = 25.0
 
     def to_dict(self) -> dict:
         def plain(v):
@@ -222,7 +228,9 @@ class BipModel:
             cov_w[idx, idx] += ridge
         cov_w = 0.5 * (cov_w + cov_w.T)
 
-        noise_var = np.maximum(sq_resid / n_resid, cfg.min_noise_rel_std ** 2)
+        if not (math.isfinite(cfg.noise_inflation) and cfg.noise_inflation > 0):
+            raise ModelError(f'noise_inflation must be > 0, got {cfg.noise_inflation}')
+        noise_var = np.maximum(sq_resid / n_resid, cfg.min_noise_rel_std ** 2) * cfg.noise_inflation
         durations = np.array([(d.shape[0] - 1) / sample_rate_hz for d in demos])
         rates = 1.0 / durations
         pv_mean = float(rates.mean())

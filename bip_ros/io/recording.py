@@ -40,3 +40,20 @@ class Recording:
             setattr(self, f'{name}_t' if name != 'hand' else 'hand_t', t)
             setattr(self, name, x)
         self.info = {str(k): str(v) for k, v in self.info.items()}
+
+    def to_array(self, rate_hz: float = 30.0, controlled: str = 'state') -> np.ndarray:
+        """``(T, 3 + n_muscles)``: hand xyz then ``state`` (or ``reference``) pressures.
+
+        Resampled at ``rate_hz`` on the hand's time base over the overlap of both streams,
+        the same convention as :func:`bip_ros.io.bags.load_demonstration`. Samples where the
+        hand is NaN (tracking dropouts) are interpolated over.
+        """
+        from .bags import resample
+
+        if controlled not in ('state', 'reference'):
+            raise ValueError(f"controlled must be 'state' or 'reference', got {controlled!r}")
+        t_c, x_c = (self.state_t, self.state) if controlled == 'state' else \
+            (self.reference_t, self.reference)
+        _, out = resample({'hand': (self.hand_t, self.hand), 'ctl': (t_c, x_c)}, rate_hz,
+                          reference='hand')
+        return np.hstack([out['hand'], out['ctl']])
