@@ -134,7 +134,8 @@ def test_covariance_stays_symmetric_positive_definite_over_10000_updates(synthet
         filt.assimilate(y[k % 100, :2], 1.0 / RATE)
         if k % 997 == 0:
             P = filt.covariance()
-            assert np.array_equal(filt._P_aa, filt._P_aa.T) or np.allclose(filt._P_aa, filt._P_aa.T, rtol=0, atol=1e-15)
+            Paa = filt._P_aa
+            assert np.allclose(Paa, Paa.T, rtol=0, atol=1e-13 * np.max(np.abs(Paa)))
             np.linalg.cholesky(P)
             assert np.allclose(P, P.T, rtol=0, atol=1e-12 * np.max(np.abs(P)))
     np.linalg.cholesky(filt.covariance())

@@ -15,10 +15,10 @@ Structure exploited (exact, not an approximation):
   deviation or the stack reaches ``pending_limit`` columns (so memory stays bounded), and
   into the full ``P_cc`` only when ``FilterConfig.full_covariance`` is set.
 
-``P_aa`` is updated as ``P - X X'`` with ``X = P H' L^-T`` (``S = L L'``): the standard
-form written as a symmetric low-rank downdate, symmetrised after each step (the Joseph form
-is available with ``FilterConfig.joseph``; for the optimal gain both are identical). The
-cross-covariance and the controlled block use the same ``X``. The phase mean is
+The block row ``[P_aa | P_ac]`` is updated as ``-= X_a [X_a; X_c]'`` with ``X = P H' L^-T``
+(``S = L L'``): the standard form written as a low-rank downdate, one BLAS call, symmetrised
+every 64 updates (the Joseph form for ``P_aa`` is available with ``FilterConfig.joseph``; for
+the optimal gain both are identical). The controlled block uses the same ``X_c``. The phase mean is
 clipped to [0, 1] and the phase-velocity mean to >= 0 after every step.
 """
 from __future__ import annotations
@@ -117,16 +117,20 @@ class BipFilter:
     def reset(self, phase_velocity: float | None = None) -> None:
         """Back to the prior (a new interaction)."""
         m = self.model
-        self._mu_a = np.empty(self._n_a)
+        n_a = self._n_a
+        # One mean vector [a, c] and one block row [P_aa | P_ac] (C order), so an update
+        # touches both with single BLAS calls; the _a/_c names are views into them.
+        self._mu = np.empty(n_a + self._n_c)
+        self._mu_a, self._mu_c = self._mu[:n_a], self._mu[n_a:]
         self._mu_a[0] = self.config.initial_phase
         self._mu_a[1] = m.phase_velocity_mean if phase_velocity is None else phase_velocity
         self._mu_a[2:] = m.mean_w[self._obs_w]
-        self._mu_c = m.mean_w[self._ctl_w].copy()
-        self._P_aa = np.zeros((self._n_a, self._n_a))
+        self._mu_c[:] = m.mean_w[self._ctl_w]
+        self._P_row = np.zeros((n_a, n_a + self._n_c))
+        self._P_aa, self._P_ac = self._P_row[:, :n_a], self._P_row[:, n_a:]
         self._P_aa[0, 0] = m.phase_var
         self._P_aa[1, 1] = m.phase_velocity_var
         self._P_aa[2:, 2:] = m.cov_w[np.ix_(self._obs_w, self._obs_w)]
-        self._P_ac = np.zeros((self._n_a, self._n_c))
         self._P_ac[2:, :] = m.cov_w[np.ix_(self._obs_w, self._ctl_w)]
         cc = m.cov_w[np.ix_(self._ctl_w, self._ctl_w)]
         self._P_cc = cc.copy() if self.config.full_covariance else None
@@ -185,14 +189,14 @@ class BipFilter:
             raise ValueError(f'dt must be a finite number >= 0, got {dt}')
         if dt == 0:
             return
-        mu, P, Pac = self._mu_a, self._P_aa, self._P_ac
+        mu, P = self._mu_a, self._P_aa
         mu[0] += dt * mu[1]
-        P[0, :] += dt * P[1, :]
-        P[:, 0] += dt * P[:, 1]
+        row = self._P_row
+        row[0, :] += dt * row[1, :]          # G on the left: P_aa and P_ac rows at once
+        P[:, 0] += dt * P[:, 1]              # G' on the right: P_aa only
         if dt != self._q_dt:
             self._q_dt, self._q = dt, process_noise(dt, self.config.phase_accel_noise)
         P[:2, :2] += self._q
-        Pac[0, :] += dt * Pac[1, :]
         self._clip()
         self.time += dt
 
@@ -215,34 +219,31 @@ class BipFilter:
             h[rows] = w @ v
             H[rows, 0] = w @ dv
             np.put(H, flat, v)                               # v into each row's weight block
-        P = self._P_aa
-        PHt_a = P @ H.T                      # (m, D_o)
-        PHt_c = (H @ self._P_ac).T           # (n_c, D_o)
-        S = H @ PHt_a + self._R
+        n_a = self._n_a
+        PHt = (H @ self._P_row).T            # (n_a + n_c, D_o): [P_aa; P_ca] H'
+        S = H @ PHt[:n_a] + self._R
         # S = L L'; with X = PHt L^-T the gain is K = X L^-1 and K S K' = X X'.
         L, info = dpotrf(S, lower=1, clean=1)
         if info != 0:
             raise np.linalg.LinAlgError('innovation covariance is not positive definite')
         Linv, _ = dtrtri(L, lower=1)
-        Xa = PHt_a @ Linv.T
-        Xc = PHt_c @ Linv.T
-        white = Linv @ (z - h)
-        mu += Xa @ white
-        self._mu_c += Xc @ white
+        X = PHt @ Linv.T
+        self._mu += X @ (Linv @ (z - h))
+        Xa, Xc = X[:n_a], X[n_a:]
         if self.config.joseph:
             Ka = Xa @ Linv
             A = -Ka @ H
-            A.flat[::self._n_a + 1] += 1.0
-            P = A @ P @ A.T + (Ka * self._R_diag) @ Ka.T
+            A.flat[::n_a + 1] += 1.0
+            P = A @ self._P_aa @ A.T + (Ka * self._R_diag) @ Ka.T
+            self._P_aa[...] = 0.5 * (P + P.T)
+            self._P_ac -= Xa @ Xc.T
         else:
-            # Standard form in its symmetric low-rank shape, P - K S K' = P - X X'. X @ X.T
-            # is computed by a symmetric rank-k BLAS kernel, so P stays exactly symmetric.
-            P = P - Xa @ Xa.T
-        if self.config.joseph or self.n_updates % 64 == 0:
-            P = 0.5 * (P + P.T)
-        self._P_aa = P
-        # P_ac -= Xa Xc', in place: P_ac' is an F-ordered view, updated as P_ca -= Xc Xa'.
-        dgemm(-1.0, Xc, Xa, beta=1.0, c=self._P_ac.T, trans_b=1, overwrite_c=1)
+            # Standard form as a low-rank downdate of the whole block row, in place:
+            # [P_aa | P_ac] -= Xa [Xa; Xc]' (done on the F-ordered transpose view).
+            dgemm(-1.0, X, Xa, beta=1.0, c=self._P_row.T, trans_b=1, overwrite_c=1)
+            if self.n_updates % 64 == 0:
+                P = self._P_aa
+                P[...] = 0.5 * (P + P.T)
         self._pending.append(Xc)
         self._pending_cols += Xc.shape[1]
         if self._pending_cols >= self._pending_limit:
