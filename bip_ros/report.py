@@ -350,7 +350,7 @@ def phase_stats(items: list[Interaction], ends: dict) -> dict:
 
 
 def correlation_data(items: list[Interaction], demos, sim) -> dict:
-    from bip_ros.core.metrics import pearson_matrix, sliding_pearson
+    from bip_ros.core.metrics import pearson_matrix, sliding_pearson, sliding_variance
 
     static = [it for it in items if it.kind == 'static']
     bip = [it for it in items if it.kind == 'bip' and it.speed in MOVING]
@@ -379,10 +379,14 @@ def correlation_data(items: list[Interaction], demos, sim) -> dict:
             r = sliding_pearson(state_on_hand(it.rec)[:, muscle], _fill_nan(it.rec.hand)[:, 1],
                                 CORR_WINDOW)
             hist_static.append(r[np.isfinite(r)])
+    moving_bip = []
     for it in bip:
-        r = sliding_pearson(state_on_hand(it.rec)[:, muscle], _fill_nan(it.rec.hand)[:, 1],
-                            CORR_WINDOW)
-        hist_bip.append(r[np.isfinite(r)])
+        hy = _fill_nan(it.rec.hand)[:, 1]
+        r = sliding_pearson(state_on_hand(it.rec)[:, muscle], hy, CORR_WINDOW)
+        ok = np.isfinite(r)
+        hist_bip.append(r[ok])
+        sd = np.sqrt(sliding_variance(hy, CORR_WINDOW)[:, 0])
+        moving_bip.append(r[ok & (sd > 0.01)])
     cat = lambda xs: np.concatenate(xs) if xs else np.zeros(0)  # noqa: E731
     # per-interaction max |r| of each muscle against any hand axis
     def max_r(it):
@@ -400,6 +404,7 @@ def correlation_data(items: list[Interaction], demos, sim) -> dict:
             'never_trained': [sim.muscles.names[i] for i in never_trained],
             'train_active': train_active,
             'hist_static': cat(hist_static), 'hist_bip': cat(hist_bip),
+            'hist_bip_moving': cat(moving_bip),
             'bip_frac_trained_corr': float(np.mean(bip_max[:, train_active] > 0.5))
             if bip_max.size else float('nan'),
             'static_frac_unactuated_corr': float(np.mean(st_unact > 0.5))
@@ -605,7 +610,12 @@ def evaluate_claims(table: dict, stats: dict, items: list[Interaction], corr: di
         if not gauss:
             ev += ' The static histogram is not centred noise.'
         if not bimodal:
-            ev += ' The BIP histogram is not bimodal at the ends.'
+            hm = corr['hist_bip_moving']
+            ev += (f' The BIP histogram is not bimodal at the ends: only {hm.size / hb.size:.0%} '
+                   f'of the BIP windows see the hand y move (std > 1 cm); in those '
+                   f'{np.mean(np.abs(hm) > 0.8):.0%} have |r| > 0.8, the rest correlate '
+                   f'pressure noise with tracking noise.' if hm.size else
+                   ' The BIP histogram is not bimodal at the ends.')
         add('histogram', 'holds' if gauss and bimodal else 'does not hold', ev)
     else:
         add('histogram', 'not testable',
@@ -745,6 +755,14 @@ def pick_trajectory_cases(items):
     return [('normal', n), ('fast', f), ('fast, other end point', other)]
 
 
+def inference_step(steps) -> int:
+    """The step about 50 % through the interaction: the paper's 17th step, or the first step
+    at phase >= 0.5 when that comes earlier (in simulation the phase reaches ~1 by the 17th
+    step, 5.3 s, and the trajectory would be a single point)."""
+    half = next((j for j, st in enumerate(steps) if st.phase >= 0.5), len(steps) - 1)
+    return max(min(INFERENCE_STEP, half, len(steps) - 1), 0)
+
+
 def fig_predicted(path, items, muscle, muscle_name):
     plt = _plt()
     cases = pick_trajectory_cases(items)
@@ -752,11 +770,12 @@ def fig_predicted(path, items, muscle, muscle_name):
                              squeeze=False)
     for ax, (label, it) in zip(axes[:, 0], cases):
         steps = it.history.steps
-        k = min(INFERENCE_STEP, len(steps) - 1)
-        for j in range(max(0, k - N_PREVIOUS), k):
+        k = inference_step(steps)
+        first = max(0, k - N_PREVIOUS)
+        for j in range(first, k):
             st = steps[j]
             ax.plot(st.t + st.times, st.controlled[:, muscle] / 1e6, 'r--', lw=0.7, alpha=0.6,
-                    label='previous 15 predictions' if j == max(0, k - N_PREVIOUS) else None)
+                    label=f'previous {k - first} predictions' if j == first else None)
         st = steps[k]
         ax.plot(st.t + st.times, st.controlled[:, muscle] / 1e6, 'b--', lw=1.8,
                 label=f'prediction at step {k + 1} (t = {st.t:.2f} s, phase {st.phase:.2f})')
@@ -1001,7 +1020,9 @@ def _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test
          '',
          f'Muscle {sim.muscles.names[traj_muscle]} (largest spread of the final BIP references '
          f'over the participants\' end points). Blue: the trajectory of the 17th inference step '
-         f'(about 50 % of the interaction at 3 Hz); red: the 15 previous ones; gray: measured '
+         f'(about 50 % of the interaction at 3 Hz), or of the first step at phase >= 0.5 when '
+         f'that is earlier (here the phase is near 1 by the 17th step, 5.3 s); red: up to 15 '
+         f'previous ones; gray: measured '
          f'pressure; orange: human hand x. Top: normal speed; middle: the fast interaction with '
          f'the nearest end point; bottom: the fast interaction with the most different end point.',
          '',
