@@ -1060,8 +1060,9 @@ def _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test
          '| # | claim | figure | verdict | evidence |',
          '|---|---|---|---|---|']
     for i, c in enumerate(claims, 1):
-        L.append(f'| {i} | {c["claim"]} | {c["figure"]} | **{c["verdict"]}** | '
-                 f'{c["evidence"].replace("|", "/")} |')
+        esc = lambda x: x.replace('|', '\\|')  # noqa: E731 - keep the table's columns
+        L.append(f'| {i} | {esc(c["claim"])} | {c["figure"]} | **{c["verdict"]}** | '
+                 f'{esc(c["evidence"])} |')
     L += ['', '## Notes', '',
           '- Everything is simulated: partner (`sim.partner`), arm (`sim.robot`), valves and '
           'muscles (`sim.plant`), driver PID (`control.pid`). Numbers describe the simulation, '
