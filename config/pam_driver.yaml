@@ -1,8 +1,12 @@
-# Per-muscle pressure PID of the PAM driver (bip_ros.control.pid.PidController).
+# PAM driver (bip_ros.nodes.pam_driver): per-muscle pressure PID (bip_ros.control.pid) behind
+# the safety layer (PressureLimiter + SafetySupervisor, docs/SAFETY.md). Muscle set and
+# per-muscle limits: config/muscles.yaml. Pressures gauge Pa, times s.
 # Output: valve command = supply pressure the valve tries to reach, gauge Pa.
-# Gains tuned against config/plant.yaml (test/test_sim_pid.py checks a step settles).
+# Gains tuned against config/plant.yaml (test/test_sim_plant_pid.py checks a step settles).
 pam_driver:
   ros__parameters:
+    backend: sim          # sim (/pam/valve_command + /pam/sensor) | internal | hardware
+    valve_io_class: ""    # hardware: 'package.module:Class', a bip_ros.control.valve_io.ValveIO
     rate_hz: 500.0
     kp: 1.5
     ki: 20.0       # 1/s
@@ -11,3 +15,24 @@ pam_driver:
     out_max: 700000.0
     i_limit: 300000.0
     kff: 1.0       # reference feedforward (the valve command is a pressure)
+    valve_headroom_pa: 30000.0      # valve command <= max_pressure_pa + this
+    state_rate_hz: 100.0            # /pam/state
+    # safety (docs/SAFETY.md): time to safe <= reference_timeout_s + 2 ticks
+    #   + max(ramp_time_s, max_i |max_i - rest_i| / max_rate_i)
+    reference_timeout_s: 0.3        # 3 missed references at 10 Hz
+    state_timeout_s: 0.05           # measured pressures stale after this
+    ramp_time_s: 1.0
+    recover_hold_s: 0.5
+    overpressure_margin_pa: 60000.0 # measured > max_pressure_pa + this latches the e-stop
+    sensor_min_pa: -50000.0         # measurements outside are invalid (dropped)
+    sensor_max_pa: 1000000.0
+    # input guards
+    reference_max_rate_hz: 30.0     # flood guard (10 Hz nominal)
+    sensor_max_rate_hz: 1500.0      # flood guard (500 Hz nominal)
+    max_future_s: 0.05
+    reference_max_age_s: 0.5
+    sensor_max_age_s: 0.1
+    max_late_periods: 5.0           # loop later than this many periods: resync, count an overrun
+    shutdown_timeout_s: 2.0         # longest ramp to safe on shutdown
+    internal_seed: 0
+    diagnostics_period_s: 1.0
