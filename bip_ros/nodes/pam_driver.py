@@ -319,7 +319,10 @@ class PamDriver(Node):
     def _on_reset_estop(self, request, response):
         with self._lock:
             ok, text = self.supervisor.reset_estop(time.monotonic())
-        (self.get_logger().info if ok else self.get_logger().warning)(text)
+        if ok:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
         response.success = bool(ok)
         response.message = text
         return response
