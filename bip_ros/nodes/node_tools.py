@@ -119,3 +119,21 @@ def joint_values(names, values, muscles: MuscleSet, what: str, lo=None, hi=None)
         raise ValidationError('length', f'{what}: {len(names)} names but {vals.size} positions')
     idx = check_names(names, muscles.names)
     return check_vector(vals[idx], muscles.n, what, lo=lo, hi=hi)
+
+
+def run(make_node, args=None) -> int:
+    """:func:`bip_ros.nodes.common.run`, plus a one-line error and exit code 2 when rcl itself
+    refuses the command line (an unparseable ``--params-file``, a malformed ``-p``)."""
+    import sys
+
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        return common_run(make_node, args)
+    except RCLError as exc:
+        line = str(exc).splitlines()[0] if str(exc) else 'rcl initialisation failed'
+        print(f'[ERROR] {line}', file=sys.stderr)
+        return 2
+
+
+from bip_ros.nodes.common import run as common_run  # noqa: E402
