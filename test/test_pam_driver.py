@@ -327,3 +327,26 @@ def test_adversarial_reference_stream_never_breaks_the_limits(rig):
     assert viol == 0
     assert c.rate_hits > 0                  # the stream did push against the rate limit
     assert len(rig.ticks) > 500
+
+
+def test_close_ramps_to_safe_then_vents_and_stops_commands():
+    r = Rig()
+    try:
+        m, d = r.m, r.driver
+        assert r.follow_until_ok(m.rest_pa)
+        high = np.minimum(m.rest_pa + 200000.0, m.max_pa)
+        r.publish_refs(high, 1.0)
+        t0 = time.monotonic()
+        d.close()
+        took = time.monotonic() - t0
+        n_after = d.valve_commands_sent
+        time.sleep(0.1)
+        print(f'\nclose(): ramp to safe in {took:.3f} s (shutdown_timeout_s '
+              f'{d.p["shutdown_timeout_s"]})')
+        assert np.allclose(d.limiter.output, m.rest_pa, atol=1.0)
+        assert np.allclose(d.last_valve_command, m.rest_pa, atol=60000.0)
+        assert d.valve_io.vented and d.valve_io.closed
+        assert d.valve_commands_sent == n_after and not d.loop.running
+        assert took <= d.p['shutdown_timeout_s'] + 0.1
+    finally:
+        r.close()
