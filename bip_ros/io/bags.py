@@ -45,6 +45,7 @@ __all__ = [
     'STATE_TOPIC',
     'HAND_DOF_NAMES',
     'START_TIME_KEY',
+    'ChunkedBagWriter',
     'write_recording',
     'read_recording',
     'read_streams',
@@ -140,6 +141,69 @@ def _to_ns(t: np.ndarray, start_ns: int, what: str) -> np.ndarray:
     return ns
 
 
+class ChunkedBagWriter:
+    """A rosbag2 (metadata v9, MCAP) writer that closes its chunks at ``chunk_size`` bytes.
+
+    rosbags closes MCAP chunks at 1 MiB; closing them earlier means a file cut off mid-write
+    (recorder killed) loses at most one small chunk. With ``flush=True`` every closed chunk is
+    also handed to the OS, so a SIGKILL keeps it. Use as a context manager::
+
+        with ChunkedBagWriter(path, {'participant': 'P01'}) as w:
+            conn = w.add_connection('/human/right_hand', 'geometry_msgs/msg/PointStamped')
+            w.write(conn, stamp_ns, cdr_bytes)
+
+    ``path`` must not exist; it is created and written in place (callers that want an atomic
+    bag write into a staging directory, as :func:`write_recording` does).
+    """
+
+    def __init__(self, path, custom_data: dict[str, str] | None = None,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, flush: bool = False) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        if int(chunk_size) < 1:
+            raise BagError(f'{path}: chunk_size must be positive, got {chunk_size}')
+        self.path = Path(path)
+        self.chunk_size = int(chunk_size)
+        self.flush = bool(flush)
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(str(key), str(value))
+        self._storage = None
+        self._hook = False
+        self.count = 0
+
+    def open(self) -> 'ChunkedBagWriter':
+        self._writer.open()
+        storage = self._storage = getattr(self._writer, 'storage', None)
+        # uses rosbags' storage internals where they exist (checked, not assumed)
+        self._hook = (hasattr(storage, 'close_chunk') and hasattr(storage, 'chunk')
+                      and hasattr(getattr(storage, 'chunk'), 'bio'))
+        return self
+
+    def add_connection(self, topic: str, msgtype: str, qos=None):
+        qos = qos if qos is not None else _qos(False, 5)
+        return self._writer.add_connection(topic, msgtype, typestore=_typestore(),
+                                           offered_qos_profiles=[qos])
+
+    def write(self, conn, stamp_ns: int, raw: bytes | memoryview) -> None:
+        self._writer.write(conn, int(stamp_ns), raw)
+        self.count += 1
+        if self._hook and self._storage.chunk.bio.tell() >= self.chunk_size:
+            self._storage.close_chunk()
+            if self.flush:
+                bio = getattr(self._storage, 'bio', None)
+                if bio is not None:
+                    bio.flush()
+
+    def close(self) -> None:
+        self._writer.close()
+
+    def __enter__(self) -> 'ChunkedBagWriter':
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def write_recording(bag_dir, recording: Recording, start_time_ns: int | None = None,
                     frame_id: str = 'base_link', chunk_size: int = DEFAULT_CHUNK_SIZE, *,
                     hand_topic: str = HAND_TOPIC, reference_topic: str = REFERENCE_TOPIC,
@@ -154,8 +218,6 @@ def write_recording(bag_dir, recording: Recording, start_time_ns: int | None = N
     Raises:
         BagError: ``bag_dir`` exists already, the recording cannot be stamped, or writing failed.
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
     final = Path(bag_dir)
     if final.exists() or final.is_symlink():
         raise BagError(f'{final} exists already; not overwriting a bag')
@@ -212,25 +274,15 @@ def write_recording(bag_dir, recording: Recording, start_time_ns: int | None = N
     stage = Path(tempfile.mkdtemp(prefix=f'.{final.name}.', suffix='.partial', dir=final.parent))
     tmp_bag = stage / final.name
     try:
-        writer = Writer(tmp_bag, version=9, storage_plugin=StoragePlugin.MCAP)
-        for key, value in recording.info.items():
-            writer.set_custom_data(str(key), str(value))
-        writer.set_custom_data(START_TIME_KEY, str(start_time_ns))
-        with writer:
-            conns = [writer.add_connection(topic, msgtype, typestore=ts,
-                                           offered_qos_profiles=[qos])
+        custom = {str(k): str(v) for k, v in recording.info.items()}
+        custom[START_TIME_KEY] = str(start_time_ns)
+        with ChunkedBagWriter(tmp_bag, custom, chunk_size) as writer:
+            conns = [writer.add_connection(topic, msgtype, qos)
                      for topic, msgtype, _, _, qos in streams]
-            storage = writer.storage
-            # rosbags closes MCAP chunks at 1 MiB; close them earlier so that little is lost
-            # when a file is cut off (uses rosbags' storage internals where they exist)
-            chunk_hook = (hasattr(storage, 'close_chunk') and hasattr(storage, 'chunk')
-                          and hasattr(getattr(storage, 'chunk'), 'bio'))
             for j in order:
                 kind, i = int(kinds[j]), int(idx[j])
                 ns = int(stamps[j])
                 writer.write(conns[kind], ns, serialize(kind, ns, streams[kind][3][i]))
-                if chunk_hook and storage.chunk.bio.tell() >= chunk_size:
-                    storage.close_chunk()
         for path in tmp_bag.iterdir():
             with open(path, 'rb') as fh:
                 os.fsync(fh.fileno())
