@@ -1,0 +1,143 @@
+"""``sim_partner``: the simulated human (``bip_ros.sim.partner.Partner``) in the graph.
+
+Publishes ``/human/right_hand`` at ``rate_hz`` (30 Hz) stamped with the node clock and
+``/human/tracking`` (latched). The reach starts ``start_delay_s`` after the node starts (lead
+mode, the default: the participant's own seeded end point) or, in follow mode, when the robot
+hand moves; the robot hand is computed from ``/pam/state`` with ``RobotModel.hand_position``.
+``/sim_partner/restart`` (Trigger) starts a new reach from rest (next repetition's seed).
+Samples lost to ``dropout_probability`` are not published (a tracker that loses the hand
+sends nothing); ``tracking_loss_at_s`` > 0 simulates the person leaving at that time after the
+start (``/human/tracking`` False, no more samples).
+"""
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from bip_ros.control.validation import ValidationError, check_names, check_vector
+from bip_ros.nodes.common import (LATCHED_QOS, SENSOR_QOS, Diagnostics, RateMeter,
+                                  StartupError, declare, now_sec, run, sec_to_stamp)
+from bip_ros.nodes.params import declare_muscles
+from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants)
+from bip_ros.sim.robot import RobotModel
+
+
+class SimPartner(Node):
+    def __init__(self) -> None:
+        super().__init__('sim_partner')
+        self.muscles = declare_muscles(self)
+        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        self.rate_hz = d('rate_hz', 30.0, 'hand sample rate (Hz)', lo=1.0, hi=1000.0)
+        self.mode = d('mode', 'lead', 'lead (own goal, BIP tests) or follow (the robot hand)',
+                      read_only=True)
+        self.speed = d('speed', 'normal', 'fast, normal, slow or none (never moves)')
+        self.participant = d('participant_index', 0, 'which seeded participant', lo=0, hi=999)
+        self.seed = d('seed', 0, 'seed of participants, goals and noise', lo=0)
+        self.pause_s = d('pause_s', 0.0, 'extra pause before the reaction (s)', lo=0.0, hi=60.0)
+        self.start_delay = d('start_delay_s', 2.0, 'time from (re)start to the go signal (s)',
+                             lo=0.0, hi=600.0)
+        self.dropout = d('dropout_probability', -1.0,
+                         'per-sample tracking dropout; < 0: the config file value', hi=1.0)
+        self.loss_at = d('tracking_loss_at_s', -1.0,
+                         'simulate losing the person this long after the start (< 0: never)')
+        self.goal_param = d('goal_xyz', [0.0], 'lead-mode end point (m); [0.0]: seeded draw')
+        self.robot_seed = d('robot_seed', 0, 'seed of the robot hand model', lo=0)
+        self.frame_id = d('frame_id', 'base_link', 'frame of the hand positions')
+        for name in ('config_path',):
+            d(name, '', 'sim_partner.yaml with the population settings; empty: package file',
+              read_only=True)
+        if self.mode not in ('lead', 'follow'):
+            raise StartupError(f'parameter mode: lead or follow, got {self.mode!r}')
+        if self.speed not in SPEEDS:
+            raise StartupError(f'parameter speed: one of {", ".join(SPEEDS)}, got {self.speed!r}')
+        cfg_path = self.get_parameter('config_path').value or None
+        try:
+            self.config = PartnerConfig.load(cfg_path)
+        except Exception as exc:  # noqa: BLE001 - ConfigError, OSError: one line
+            raise StartupError(f'sim_partner config: {exc}') from None
+        self.people = make_participants(self.participant + 1, self.seed, self.config)
+        self.robot = RobotModel(self.muscles, seed=self.robot_seed)
+        self.robot_hand = self.robot.rest_hand
+        self.repetition = 0
+        self.pub_hand = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
+        self.pub_tracking = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
+        self.create_subscription(JointState, '/pam/state', self._on_state, SENSOR_QOS)
+        self.create_service(Trigger, '~/restart', self._srv_restart)
+        self.rate = RateMeter()
+        self.diag = Diagnostics(self)
+        self.diag.add('partner', self._diag)
+        self._new_partner()
+        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+
+    def _new_partner(self) -> None:
+        person = self.people[self.participant]
+        rng = np.random.default_rng([self.seed, 7000 + self.participant, self.repetition])
+        goal = None
+        if self.mode == 'lead':
+            g = np.asarray(self.goal_param, float)
+            goal = g if g.size == 3 else lead_goal(self.config, rng)
+        params = person
+        if self.dropout >= 0:
+            from dataclasses import replace
+            params = replace(person, dropout_probability=float(self.dropout))
+        self.partner = Partner(params, self.speed, self.mode, goal=goal, pause_s=self.pause_s,
+                               seed=int(rng.integers(2**31)))
+        self.t0 = now_sec(self) + self.start_delay
+        self.tracked = True
+        self.pub_tracking.publish(Bool(data=True))
+        self.get_logger().info(
+            f'{person.participant} {self.mode} {self.speed}, repetition {self.repetition + 1}'
+            + (f', goal {np.round(goal, 3).tolist()}' if goal is not None else '')
+            + f', go in {self.start_delay:.1f} s')
+
+    def _on_state(self, msg: JointState) -> None:
+        try:
+            idx = check_names(msg.name, self.muscles.names)
+            p = check_vector(np.asarray(msg.position)[idx] if len(msg.position) == len(idx)
+                             else msg.position, self.muscles.n, 'pressures')
+        except (ValidationError, IndexError):
+            return
+        self.robot_hand = self.robot.hand_position(p)
+
+    def _tick(self) -> None:
+        now = now_sec(self)
+        t = max(now - self.t0, 0.0)
+        if self.loss_at >= 0 and t >= self.loss_at:
+            if self.tracked:
+                self.tracked = False
+                self.pub_tracking.publish(Bool(data=False))
+                self.get_logger().info('tracking lost (tracking_loss_at_s)')
+            return
+        y = self.partner.sample(t, self.robot_hand)
+        if not np.all(np.isfinite(y)):
+            return
+        msg = PointStamped()
+        msg.header.stamp = sec_to_stamp(now)
+        msg.header.frame_id = self.frame_id
+        msg.point.x, msg.point.y, msg.point.z = (float(v) for v in y)
+        self.pub_hand.publish(msg)
+        self.rate.tick()
+
+    def _srv_restart(self, req, resp):
+        self.repetition += 1
+        self._new_partner()
+        resp.success, resp.message = True, f'repetition {self.repetition + 1} in ' \
+                                            f'{self.start_delay:.1f} s'
+        return resp
+
+    def _diag(self):
+        return Diagnostics.OK, 'tracked' if self.tracked else 'lost', {
+            'rate_hz': self.rate.rate(), 'repetition': self.repetition + 1,
+            'onset_s': self.partner.onset_time if self.partner.onset_time is not None else -1.0}
+
+
+def main(args=None) -> int:
+    return run(SimPartner, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
