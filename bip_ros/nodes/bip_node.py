@@ -44,7 +44,7 @@ from bip_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR
                                   Diagnostics, RateMeter, StartupError, TrajectoryBuilder,
                                   declare, now_sec, positive, reject_changes,
                                   run, sec_to_stamp, stamp_to_sec)
-from bip_ros.nodes.params import declare_muscles
+from bip_ros.nodes.node_tools import declare_muscles
 
 PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
 

@@ -21,7 +21,7 @@ from std_srvs.srv import Trigger
 from bip_ros.control.validation import ValidationError, check_names, check_vector
 from bip_ros.nodes.common import (LATCHED_QOS, SENSOR_QOS, Diagnostics, RateMeter,
                                   StartupError, declare, now_sec, run, sec_to_stamp)
-from bip_ros.nodes.params import declare_muscles
+from bip_ros.nodes.node_tools import declare_muscles
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants)
 from bip_ros.sim.robot import RobotModel
 
