@@ -2,7 +2,8 @@
 
 Samples are sent at their recorded spacing divided by ``rate`` (1.0 = real time) from a thread
 with absolute deadlines, after ``start_delay_s``. With ``restamp`` (default) each message is
-stamped with the time it is sent; otherwise it keeps the bag's stamp. ``/human/tracking`` True
+stamped with the time it is sent; otherwise with the bag's time since its first sample.
+With ``autoplay`` false it waits for ``/replayer/start`` (Trigger). ``/human/tracking`` True
 is published (latched) first when ``publish_tracking``, and False at the end of the bag.
 
 ``publish_clock`` (default: when ``rate`` != 1) publishes ``/clock`` (rosgraph_msgs/Clock) at
@@ -21,6 +22,7 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
 
 from bip_ros import paths
 from bip_ros.io.bags import BagError, find_bags, read_streams
@@ -46,6 +48,9 @@ class Replayer(Node):
                                   lo=1.0, hi=1000.0)
         self.start_delay = declare(self, 'start_delay_s', 1.0, 'wall time before the first '
                                    'sample (s)', lo=0.0, hi=600.0)
+        self.autoplay = declare(self, 'autoplay', True,
+                                'play after start_delay_s; false: wait for /replayer/start',
+                                read_only=True)
         self.loop = declare(self, 'loop', False, 'start the bag again at its end')
         self.frame_id = declare(self, 'frame_id', 'base_link', 'frame of restamped messages')
         try:
@@ -67,6 +72,10 @@ class Replayer(Node):
         self.pub_clock = self.create_publisher(Clock, '/clock', 10) if self.clock_on else None
         self.sent = 0
         self.done = threading.Event()
+        self.go = threading.Event()
+        if self.autoplay:
+            self.go.set()
+        self.create_service(Trigger, '~/start', self._srv_start)
         self._stop = threading.Event()
         self.sim_t0 = time.time()
         self.wall_t0 = time.monotonic()
@@ -91,7 +100,17 @@ class Replayer(Node):
             nxt += period
             self._stop.wait(max(nxt - time.monotonic(), 0.0))
 
+    def _srv_start(self, req, resp):
+        started = not self.go.is_set()
+        self.go.set()
+        resp.success = started
+        resp.message = f'playing in {self.start_delay:g} s' if started else 'playing already'
+        return resp
+
     def _play(self) -> None:
+        while not self.go.wait(0.05):
+            if self._stop.is_set():
+                return
         if self._stop.wait(self.start_delay):
             return
         while True:

@@ -4,7 +4,8 @@ Publishes ``/human/right_hand`` at ``rate_hz`` (30 Hz) stamped with the node clo
 ``/human/tracking`` (latched). The reach starts ``start_delay_s`` after the node starts (lead
 mode, the default: the participant's own seeded end point) or, in follow mode, when the robot
 hand moves; the robot hand is computed from ``/pam/state`` with ``RobotModel.hand_position``.
-``/sim_partner/restart`` (Trigger) starts a new reach from rest (next repetition's seed).
+``/sim_partner/restart`` (Trigger) starts a new reach from rest (next repetition's seed);
+with ``wait_for_restart`` the hand stays at rest until the first call (launcher, tests).
 Samples lost to ``dropout_probability`` are not published (a tracker that loses the hand
 sends nothing); ``tracking_loss_at_s`` > 0 simulates the person leaving at that time after the
 start (``/human/tracking`` False, no more samples).
@@ -45,6 +46,8 @@ class SimPartner(Node):
         self.loss_at = d('tracking_loss_at_s', -1.0,
                          'simulate losing the person this long after the start (< 0: never)')
         self.goal_param = d('goal_xyz', [0.0], 'lead-mode end point (m); [0.0]: seeded draw')
+        self.wait = d('wait_for_restart', False,
+                      'hold the hand at rest until the first /sim_partner/restart', read_only=True)
         self.robot_seed = d('robot_seed', 0, 'seed of the robot hand model', lo=0)
         self.frame_id = d('frame_id', 'base_link', 'frame of the hand positions')
         for name in ('config_path',):
@@ -105,7 +108,7 @@ class SimPartner(Node):
 
     def _tick(self) -> None:
         now = now_sec(self)
-        t = max(now - self.t0, 0.0)
+        t = max(now - self.t0, 0.0) if not self.wait else 0.0
         if self.loss_at >= 0 and t >= self.loss_at:
             if self.tracked:
                 self.tracked = False
@@ -123,7 +126,10 @@ class SimPartner(Node):
         self.rate.tick()
 
     def _srv_restart(self, req, resp):
-        self.repetition += 1
+        if self.wait:
+            self.wait = False              # the first restart starts the first reach
+        else:
+            self.repetition += 1
         self._new_partner()
         resp.success, resp.message = True, f'repetition {self.repetition + 1} in ' \
                                             f'{self.start_delay:.1f} s'
