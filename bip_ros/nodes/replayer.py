@@ -101,6 +101,11 @@ class Replayer(Node):
             self._stop.wait(max(nxt - time.monotonic(), 0.0))
 
     def _srv_start(self, req, resp):
+        if self.done.is_set():                    # finished: play the bag once more
+            self.done.clear()
+            self.go.clear()
+            self._thread = threading.Thread(target=self._play, daemon=True)
+            self._thread.start()
         started = not self.go.is_set()
         self.go.set()
         resp.success = started
