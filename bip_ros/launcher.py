@@ -117,7 +117,7 @@ class Graph:
         fh = open(log, 'ab')
         kw = dict(process_group=self.pgid if self.pgid is not None else 0)
         proc = subprocess.Popen(cmd, env=self.env, stdout=fh, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, preexec_fn=_child_setup, **kw)
+                                stdin=subprocess.DEVNULL, **kw)
         fh.close()
         if self.pgid is None:
             self.pgid = proc.pid
@@ -247,7 +247,7 @@ class Monitor:
         rclpy.init(context=self.context, domain_id=int(domain_id),
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node('handshake_monitor', context=self.context)
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()
         self.hand, self.phase, self.traj = Series(), Series(), Series()
         self.reference, self.state, self.active = Series(), Series(), Series()
         self.hand_rx: dict[tuple[int, int], float] = {}

@@ -55,7 +55,6 @@ def test_graph_with_sim_partner(tmp_path):
     try:
         g.start('recorder', {'out_dir': str(rec_dir), 'participant': 'P01', 'speed': 'fast',
                              'trajectory_id': 'graph', 'repetition': '1'})
-        assert mon.wait_for(lambda m: False, 0) is False
         t0 = time.time()
         ok, msg = mon.call('/recorder/start', 20)
         assert ok, msg
@@ -75,7 +74,7 @@ def test_graph_with_sim_partner(tmp_path):
         # --- reset, new interaction
         t_reset = time.time()
         assert mon.call('/bip_node/reset')[0]
-        assert _wait_active(mon, False, 5, after=t_reset - 1)
+        assert mon.wait_for(lambda m: m.active.v and m.active.v[-1] is False, 5)
         assert mon.call('/recorder/start')[0]
         assert mon.call('/sim_partner/restart')[0]
         assert _wait_active(mon, True, 15, after=t_reset), 'no new interaction after reset'

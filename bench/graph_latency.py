@@ -1,0 +1,68 @@
+"""Hand observation -> /bip/trajectory latency and node rates of the running graph.
+
+Two graph runs (sim_partner, fast reach): /bip/trajectory at 3 Hz, then after every
+observation (30 Hz). Prints latency p50/p99 (receive of the hand message -> receive of the
+trajectory stamped with it, both in this process), the achieved rates (hand 30, trajectory
+3/30, reference 10, driver loop 500 Hz) and the driver loop's period p50/p99 beside a bare
+Python absolute-deadline 500 Hz loop run in this process at the same time.
+Targets: p99 <= 10 ms at 30 Hz publishing; driver mean rate >= 495 Hz.
+Usage: python bench/graph_latency.py [--duration 10]
+"""
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+
+import numpy as np
+
+from bip_ros.launcher import RunOptions, start_graph, summarize
+
+
+def bare_loop(stop: threading.Event, period: float = 0.002) -> np.ndarray:
+    ts, nxt = [], time.monotonic()
+    while not stop.is_set():
+        nxt += period
+        time.sleep(max(nxt - time.monotonic(), 0.0))
+        ts.append(time.monotonic())
+    return np.diff(ts)
+
+
+def one(per_obs: bool, duration: float) -> dict:
+    g, mon = start_graph(RunOptions(speed='fast', per_observation=per_obs))
+    stop, out = threading.Event(), {}
+    th = threading.Thread(target=lambda: out.setdefault('d', bare_loop(stop)))
+    try:
+        t0 = time.time()
+        th.start()
+        time.sleep(duration)
+        stop.set()
+        th.join()
+        s = summarize(mon, t0, time.time())
+    finally:
+        mon.close()
+        g.stop()
+    d = out['d'] * 1e3
+    s['bare_rate_hz'] = 1e3 / d.mean()
+    s['bare_p50_ms'], s['bare_p99_ms'] = np.percentile(d, 50), np.percentile(d, 99)
+    return s
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument('--duration', type=float, default=10.0)
+    a = ap.parse_args()
+    for per_obs in (False, True):
+        s = one(per_obs, a.duration)
+        g = lambda k: s.get(k, float('nan'))  # noqa: E731
+        print(f'publishing {"per observation" if per_obs else "3 Hz"}: hand->trajectory '
+              f'latency p50 {g("latency_ms_p50"):.2f} ms p99 {g("latency_ms_p99"):.2f} ms | '
+              f'rates hand {g("rate_hand_hz"):.1f} traj {g("rate_trajectory_hz"):.1f} ref '
+              f'{g("rate_reference_hz"):.1f} driver {g("driver_rate_hz"):.1f} Hz | driver '
+              f'period p50/p99 {g("driver_period_p50_ms"):.2f}/{g("driver_period_p99_ms"):.2f} '
+              f'ms, bare loop {s["bare_rate_hz"]:.1f} Hz p50/p99 {s["bare_p50_ms"]:.2f}/'
+              f'{s["bare_p99_ms"]:.2f} ms')
+
+
+if __name__ == '__main__':
+    main()
