@@ -16,6 +16,9 @@ import time
 
 import numpy as np
 
+import os, sys  # noqa: E401 - run from a checkout without install
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
 from bip_ros.launcher import RunOptions, start_graph, summarize
 
 
