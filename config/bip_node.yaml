@@ -12,7 +12,8 @@ bip_node:
     pre_start_s: 1.0             # still-hand observations before the start fed to the filter
     tracking_timeout_s: 0.5      # no valid hand this long = tracking lost (15 samples at 30 Hz)
     end_phase: 0.97              # from this phase ...
-    end_still_s: 1.0             # ... a hand still this long ends the interaction
+    end_still_s: 3.0             # ... a hand still this long ends it: the robot holds the
+                                 # handshake this long, then the smoother glides to rest
     still_radius_m: 0.02         # still = within this radius (tracking noise is ~3 mm)
     max_jump_m: 0.15             # a jump this large while idle is a new track
     max_future_s: 0.1            # stamp checks of /human/right_hand
@@ -21,7 +22,8 @@ bip_node:
     workspace_min_xyz: [-1.5, -1.5, -1.5]
     workspace_max_xyz: [2.5, 1.5, 1.5]
     frame_id: base_link
-    # Filter tuning, checked on the simulated test bags (bip-ros evaluate-style replay): with
-    # the model's own noise (scale 1) the filter is overconfident and the phase collapses to 0.
-    phase_accel_noise: 0.01
-    measurement_noise_scale: 100.0
+    # Filter tuning, checked on the shipped test bags (evaluate-style replay, end-phase error
+    # <= 0.003): the model already carries its noise inflation (x25, saved at training), so
+    # the run-time scale is 1; 0.01 tracks the slow bag too but is noisier.
+    phase_accel_noise: 0.001
+    measurement_noise_scale: 1.0

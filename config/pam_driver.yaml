@@ -20,7 +20,8 @@ pam_driver:
     # safety (docs/SAFETY.md): time to safe <= reference_timeout_s + 2 ticks
     #   + max(ramp_time_s, max_i |max_i - rest_i| / max_rate_i)
     reference_timeout_s: 0.3        # 3 missed references at 10 Hz
-    state_timeout_s: 0.05           # measured pressures stale after this
+    state_timeout_s: 0.1            # measured pressures stale after this (50 ticks; the sim
+                                    # backend crosses DDS, which stalls ~0.1 s on a loaded PC)
     ramp_time_s: 1.0
     recover_hold_s: 0.5
     overpressure_margin_pa: 60000.0 # measured > max_pressure_pa + this latches the e-stop
@@ -31,7 +32,7 @@ pam_driver:
     sensor_max_rate_hz: 1500.0      # flood guard (500 Hz nominal)
     max_future_s: 0.05
     reference_max_age_s: 0.5
-    sensor_max_age_s: 0.1
+    sensor_max_age_s: 0.2
     max_late_periods: 5.0           # loop later than this many periods: resync, count an overrun
     shutdown_timeout_s: 2.0         # longest ramp to safe on shutdown
     internal_seed: 0

@@ -29,5 +29,5 @@ def test_replayed_test_bag_reaches_the_end(tmp_path):
     assert s['n_trajectories'] > 50
     assert s['max_phase'] >= 0.8   # measured 0.86 (offline replay from t=0: 1.0)
     assert s['latency_ms_p50'] < 50
-    assert all(c == 0 for c in exits.values()), exits
+    assert all(c == 0 for c in exits.values()), str(exits)
     assert g.group_members() == []

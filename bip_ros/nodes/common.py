@@ -15,6 +15,7 @@ from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+import rclpy.executors
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -119,22 +120,9 @@ def joint_state(names: Sequence[str], positions: np.ndarray, stamp: Time,
 
 def joint_trajectory(names: Sequence[str], times: np.ndarray, positions: np.ndarray,
                      stamp: Time, frame_id: str = '') -> JointTrajectory:
-    """Build a JointTrajectory from arrays: ``times (N,)`` s after ``stamp``, ``positions (N, D)``."""
-    msg = JointTrajectory()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.joint_names = list(names)
-    sec = np.floor(times).astype(np.int64)
-    nsec = np.round((times - sec) * 1e9).astype(np.int64)
-    rows = np.asarray(positions, dtype=float).tolist()
-    points = []
-    for s, ns, row in zip(sec.tolist(), nsec.tolist(), rows):
-        p = JointTrajectoryPoint()
-        p.positions = row
-        p.time_from_start = Duration(sec=s, nanosec=ns)
-        points.append(p)
-    msg.points = points
-    return msg
+    """A JointTrajectory from arrays (``times (N,)`` s after ``stamp``, ``positions (N, D)``)
+    that owns its points; nodes that publish repeatedly use :class:`TrajectoryBuilder`."""
+    return TrajectoryBuilder(names, frame_id).build(times, positions, stamp)
 
 
 def trajectory_arrays(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
@@ -217,26 +205,54 @@ class RateMeter:
 
 
 # ---------------------------------------------------------------------- main()
-def run(make_node: Callable[[], Node], args: Iterable[str] | None = None,
-        executor_factory: Callable | None = None) -> int:
-    """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2."""
-    rclpy.init(args=args)
+def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int:
+    """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
+
+    rclpy's own signal handler would invalidate the context on SIGINT before ``close()``
+    runs; here SIGINT and SIGTERM raise KeyboardInterrupt in the spinning thread instead, so
+    ``close()`` runs with a live context (the driver ramps to safe and vents there), then
+    the node is destroyed and rclpy shut down. A command line that rcl refuses (an
+    unparseable ``--params-file``) and a :class:`StartupError` give one line and exit 2.
+    """
+    import signal
+
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        line = str(exc).splitlines()[0] if str(exc) else 'rcl initialisation failed'
+        print(f'[ERROR] {line}', file=sys.stderr)
+        return 2
+
+    def _interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, _interrupt)
+        except ValueError:          # not the main thread (tests): keep the defaults
+            pass
     node = None
     code = 0
     try:
         node = make_node()
-        if executor_factory is None:
-            rclpy.spin(node)
-        else:
-            ex = executor_factory()
-            ex.add_node(node)
-            ex.spin()
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        # Wake at least every 0.2 s: with rclpy's signal handler off, a wait with nothing to
+        # do would otherwise never return to Python to see the SIGINT/SIGTERM.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
     except StartupError as exc:
         print(f'[ERROR] {exc}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for sig in previous:        # a second Ctrl-C during close() must not abort it
+            signal.signal(sig, signal.SIG_IGN)
         if node is not None:
             close = getattr(node, 'close', None)
             if callable(close):
@@ -246,12 +262,14 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None,
                     print(f'[WARN] close failed: {exc}', file=sys.stderr)
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 
 class TrajectoryBuilder:
-    """Builds JointTrajectory messages ~6x faster than :func:`joint_trajectory` (100 points x
-    27 joints: ~0.4 ms instead of ~2.5 ms) by reusing its point objects.
+    """Builds JointTrajectory messages from arrays, reusing its point objects between calls
+    (100 points x 27 joints: ~0.4 ms instead of ~2.5 ms point by point).
 
     The message returned by :meth:`build` shares those points with the builder: publish it
     (rclpy serialises on ``publish``) before the next ``build``, and do not keep it.

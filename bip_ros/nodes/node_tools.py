@@ -1,6 +1,6 @@
 """Helpers shared by the driver-side nodes (pam_driver, sim_plant, smoother, tracker_bridge).
 
-Kept apart from :mod:`bip_ros.nodes.common` so both can grow independently:
+Kept apart from :mod:`bip_ros.nodes.common` (which has the entry-point ``run``):
 
 - :func:`declare_muscles`: the muscle set as read-only parameters (defaults from
   ``config/muscles.yaml``; ``--params-file config/muscles.yaml`` overrides), validated by
@@ -119,65 +119,3 @@ def joint_values(names, values, muscles: MuscleSet, what: str, lo=None, hi=None)
         raise ValidationError('length', f'{what}: {len(names)} names but {vals.size} positions')
     idx = check_names(names, muscles.names)
     return check_vector(vals[idx], muscles.n, what, lo=lo, hi=hi)
-
-
-
-def run(make_node, args=None) -> int:
-    """The entry-point shape of :func:`bip_ros.nodes.common.run` (exit codes 0 / 2), for
-    nodes that must still publish while shutting down (pam_driver ramps to safe in close()).
-
-    rclpy's own signal handler would invalidate the context on SIGINT before ``close()`` runs;
-    here SIGINT and SIGTERM raise KeyboardInterrupt in the spinning thread instead, so
-    ``close()`` runs with a live context, then the node is destroyed and rclpy shut down.
-    Also a one-line error and exit 2 when rcl refuses the command line (unparseable
-    ``--params-file``).
-    """
-    import signal
-    import sys
-
-    import rclpy
-    from rclpy._rclpy_pybind11 import RCLError
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
-
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except RCLError as exc:
-        line = str(exc).splitlines()[0] if str(exc) else 'rcl initialisation failed'
-        print(f'[ERROR] {line}', file=sys.stderr)
-        return 2
-
-    def _interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            previous[sig] = signal.signal(sig, _interrupt)
-        except ValueError:          # not the main thread (tests): keep the defaults
-            pass
-    node = None
-    code = 0
-    try:
-        node = make_node()
-        rclpy.spin(node)
-    except StartupError as exc:
-        print(f'[ERROR] {exc}', file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for sig in previous:        # a second Ctrl-C during close() must not abort it
-            signal.signal(sig, signal.SIG_IGN)
-        if node is not None:
-            close = getattr(node, 'close', None)
-            if callable(close):
-                try:
-                    close()
-                except Exception as exc:  # noqa: BLE001 - still shut down
-                    print(f'[WARN] close failed: {exc}', file=sys.stderr)
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    return code

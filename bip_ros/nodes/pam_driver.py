@@ -37,7 +37,7 @@ from bip_ros.control.valve_io import LoopbackValveIO, ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetyState, SafetySupervisor
 from bip_ros.config import ConfigError
 from bip_ros.nodes import common, node_tools
-from bip_ros.nodes.common import (RELIABLE_QOS, SENSOR_QOS, Diagnostics, StartupError,
+from bip_ros.nodes.common import (run, RELIABLE_QOS, SENSOR_QOS, Diagnostics, StartupError,
                                   declare, stamp_to_sec)
 from bip_ros.nodes.node_tools import (DropLog, choice, declare_muscles, finite_at_least,
                                       joint_values, require)
@@ -428,7 +428,7 @@ class PamDriver(Node):
 
 
 def main(args=None) -> int:
-    return node_tools.run(PamDriver, args)
+    return run(PamDriver, args)
 
 
 if __name__ == '__main__':

@@ -27,7 +27,7 @@ from bip_ros.config import ConfigError
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
 from bip_ros.nodes import common, node_tools
-from bip_ros.nodes.common import SENSOR_QOS, Diagnostics, StartupError, declare, stamp_to_sec
+from bip_ros.nodes.common import run, SENSOR_QOS, Diagnostics, StartupError, declare, stamp_to_sec
 from bip_ros.nodes.node_tools import DropLog, declare_muscles, joint_values, require
 from bip_ros.sim.plant import PamPlant, PlantParams
 
@@ -166,7 +166,7 @@ class SimPlant(Node):
 
 
 def main(args=None) -> int:
-    return node_tools.run(SimPlant, args)
+    return run(SimPlant, args)
 
 
 if __name__ == '__main__':

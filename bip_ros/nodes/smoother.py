@@ -28,7 +28,7 @@ from bip_ros.control.limits import PressureLimiter
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_names
 from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.nodes import common, node_tools
-from bip_ros.nodes.common import (COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, Diagnostics,
+from bip_ros.nodes.common import (run, COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, Diagnostics,
                                   StartupError, declare, stamp_to_sec)
 from bip_ros.nodes.node_tools import DropLog, declare_muscles, finite_at_least
 
@@ -235,7 +235,7 @@ class Smoother(Node):
 
 
 def main(args=None) -> int:
-    return node_tools.run(Smoother, args)
+    return run(Smoother, args)
 
 
 if __name__ == '__main__':

@@ -36,7 +36,7 @@ from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
 from bip_ros.io.tracker import (AZURE_KINECT_HAND_RIGHT, ExponentialSmoother, OneEuroFilter,
                                 Resampler, StaticTransform, parse_udp, select_body)
 from bip_ros.nodes import common, node_tools
-from bip_ros.nodes.common import (LATCHED_QOS, SENSOR_QOS, Diagnostics, StartupError, declare,
+from bip_ros.nodes.common import (run, LATCHED_QOS, SENSOR_QOS, Diagnostics, StartupError, declare,
                                   stamp_to_sec)
 from bip_ros.nodes.node_tools import DropLog, choice, require
 
@@ -307,7 +307,7 @@ class TrackerBridge(Node):
 
 
 def main(args=None) -> int:
-    return node_tools.run(TrackerBridge, args)
+    return run(TrackerBridge, args)
 
 
 if __name__ == '__main__':
