@@ -6,7 +6,10 @@ trajectory stamped with it, both in this process), the achieved rates (hand 30, 
 3/30, reference 10, driver loop 500 Hz) and the driver loop's period p50/p99 beside a bare
 Python absolute-deadline 500 Hz loop run in this process at the same time.
 Targets: p99 <= 10 ms at 30 Hz publishing; driver mean rate >= 495 Hz.
-Usage: python bench/graph_latency.py [--duration 10]
+Each run is made with the driver's ``sim`` backend (sim_plant node, 500 Hz over DDS) and with
+its ``internal`` backend (plant inside the driver process), to show what the second 500 Hz
+process costs on a small machine.
+Usage: python bench/graph_latency.py [--duration 10] [--backend sim|internal|both]
 """
 from __future__ import annotations
 
@@ -31,8 +34,8 @@ def bare_loop(stop: threading.Event, period: float = 0.002) -> np.ndarray:
     return np.diff(ts)
 
 
-def one(per_obs: bool, duration: float) -> dict:
-    g, mon = start_graph(RunOptions(speed='fast', per_observation=per_obs))
+def one(per_obs: bool, duration: float, backend: str = 'sim') -> dict:
+    g, mon = start_graph(RunOptions(speed='fast', per_observation=per_obs, backend=backend))
     stop, out = threading.Event(), {}
     th = threading.Thread(target=lambda: out.setdefault('d', bare_loop(stop)))
     try:
@@ -54,11 +57,14 @@ def one(per_obs: bool, duration: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument('--duration', type=float, default=10.0)
+    ap.add_argument('--backend', choices=('sim', 'internal', 'both'), default='both',
+                    help='driver backend: sim_plant node (sim), in-process plant, or both')
     a = ap.parse_args()
-    for per_obs in (False, True):
-        s = one(per_obs, a.duration)
+    backends = ('sim', 'internal') if a.backend == 'both' else (a.backend,)
+    for backend, per_obs in ((b, p) for b in backends for p in (False, True)):
+        s = one(per_obs, a.duration, backend)
         g = lambda k: s.get(k, float('nan'))  # noqa: E731
-        print(f'publishing {"per observation" if per_obs else "3 Hz"}: hand->trajectory '
+        print(f'[{backend}] publishing {"per observation" if per_obs else "3 Hz"}: hand->trajectory '
               f'latency p50 {g("latency_ms_p50"):.2f} ms p99 {g("latency_ms_p99"):.2f} ms | '
               f'rates hand {g("rate_hand_hz"):.1f} traj {g("rate_trajectory_hz"):.1f} ref '
               f'{g("rate_reference_hz"):.1f} driver {g("driver_rate_hz"):.1f} Hz | driver '

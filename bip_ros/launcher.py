@@ -536,6 +536,7 @@ class RunOptions:
     bip_params: dict = field(default_factory=dict)
     partner_params: dict = field(default_factory=dict)
     log_dir: str | None = None
+    backend: str = 'sim'        # sim: sim_plant node over DDS; internal: plant inside the driver
 
 
 def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
@@ -544,8 +545,11 @@ def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
     g = Graph(opts.domain_id, Path(opts.log_dir) if opts.log_dir else None)
     mon = Monitor(g.domain_id)
     try:
-        g.start('sim_plant')
-        g.start('pam_driver')
+        if opts.backend == 'sim':
+            g.start('sim_plant')
+        elif opts.backend != 'internal':
+            raise ValueError(f"backend must be 'sim' or 'internal', got {opts.backend!r}")
+        g.start('pam_driver', {'backend': opts.backend})
         g.start('smoother')
         bip = {'publish_rate_hz': float(opts.publish_rate_hz),
                'publish_on_observation': bool(opts.per_observation), **opts.bip_params}
@@ -609,7 +613,7 @@ def cmd_handshake(args) -> int:
     opts = RunOptions(duration_s=args.duration, replay=args.replay, domain_id=args.domain_id,
                       model=args.model, speed=args.speed, publish_rate_hz=args.publish_rate,
                       per_observation=args.per_observation, replay_rate=1.0,
-                      log_dir=str(out / 'logs'))
+                      log_dir=str(out / 'logs'), backend=args.backend)
     out.mkdir(parents=True, exist_ok=True)
     print(f'starting the graph on ROS_DOMAIN_ID={opts.domain_id or "(random)"} '
           f'(logs in {out / "logs"}) ...', flush=True)
@@ -671,4 +675,7 @@ def add_parser(sub) -> None:
     p.add_argument('--publish-rate', type=float, default=3.0, help='/bip/trajectory Hz')
     p.add_argument('--per-observation', action='store_true',
                    help='publish /bip/trajectory after every hand observation')
+    p.add_argument('--backend', choices=('sim', 'internal'), default='sim',
+                   help='sim: the sim_plant node over DDS (default); internal: the plant '
+                        'inside pam_driver (one process and two 500 Hz streams fewer)')
     p.set_defaults(func=cmd_handshake)
