@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= out
 export PYTHONUNBUFFERED := 1
 
-.PHONY: handshake demo test bench install clean
+.PHONY: handshake demo report test bench install clean
 
 $(VENV)/.deps: setup.py requirements-test.txt
 	python3 -m venv $(VENV)
@@ -19,7 +19,15 @@ $(VENV)/.deps: setup.py requirements-test.txt
 install: $(VENV)/.deps
 	$(PY) -m pip install -q --no-deps --force-reinstall .
 
-# Main job: train and evaluate on a small synthetic data set the project generates itself.
+# Main job: the whole node graph, headless, on the bundled model against the simulated plant.
+handshake: install
+	$(VENV)/bin/bip-ros handshake --duration 15 --out $(OUT)/handshake
+
+# The paper's experiment in simulation (figures + report.md).
+report: install
+	$(VENV)/bin/bip-ros report --out $(OUT)/report
+
+# Train and evaluate on a small synthetic data set the project generates itself.
 demo: install
 	$(VENV)/bin/bip-ros demo-data --out $(OUT)/demo-data
 	$(VENV)/bin/bip-ros train $(OUT)/demo-data/train --observed-columns 0:2 --n-basis 10 --out $(OUT)/demo-model.npz
