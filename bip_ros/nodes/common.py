@@ -5,7 +5,9 @@ Only nodes import this (it imports rclpy); the algorithm lives in the ROS-free m
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time
 from typing import Any, Callable, Iterable, Sequence
 
@@ -209,13 +211,11 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
     """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
 
     rclpy's own signal handler would invalidate the context on SIGINT before ``close()``
-    runs; here SIGINT and SIGTERM raise KeyboardInterrupt in the spinning thread instead, so
+    runs; here SIGINT and SIGTERM only set a flag that ends the spin loop, so
     ``close()`` runs with a live context (the driver ramps to safe and vents there), then
     the node is destroyed and rclpy shut down. A command line that rcl refuses (an
     unparseable ``--params-file``) and a :class:`StartupError` give one line and exit 2.
     """
-    import signal
-
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.signals import SignalHandlerOptions
 
@@ -226,8 +226,12 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
         print(f'[ERROR] {line}', file=sys.stderr)
         return 2
 
+    stop = threading.Event()
+
     def _interrupt(signum, frame):
-        raise KeyboardInterrupt
+        # Only set a flag: an exception raised from a signal handler can land inside a
+        # pybind11 call (e.g. while rclpy takes a message) and come out as a RuntimeError.
+        stop.set()
 
     previous = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -241,9 +245,9 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
         node = make_node()
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
-        # Wake at least every 0.2 s: with rclpy's signal handler off, a wait with nothing to
-        # do would otherwise never return to Python to see the SIGINT/SIGTERM.
-        while rclpy.ok():
+        # Wake at least every 0.2 s to see the stop flag (rclpy's own signal handler, which
+        # would wake the wait set, is off so that close() still has a live context).
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.2)
     except StartupError as exc:
         print(f'[ERROR] {exc}', file=sys.stderr)
