@@ -72,10 +72,18 @@ def run(count: int, duration: float, out: Path, seed: int) -> list[tuple]:
     demos = [load_demonstration(p)[0] for p in paths]
     t_load = time.perf_counter() - t0
     n_samples = sum(len(d) for d in demos)
+
+    # Training from bags end to end: what `bip-ros train BAGS --out MODEL` does.
+    from bip_ros.cli import main as cli
+    t0 = time.perf_counter()
+    code = cli(['train', str(out), '--out', str(out / 'bench_model.npz'), '--quiet'])
+    t_train = time.perf_counter() - t0
+    assert code == 0, 'bip-ros train failed'
     return [
         ('write_recording', count, n_msgs, t_write, size),
         ('read_recording', count, n_msgs, t_read, size),
         ('load_demonstration', count, n_samples, t_load, size),
+        ('bip-ros train (bags)', count, n_samples, t_train, size),
     ], demos[0].shape
 
 
@@ -104,7 +112,7 @@ def main(argv=None) -> int:
     for name, bags, items, seconds, size in rows:
         print(f'{name:<20} {bags:>5} {items:>9} {seconds:>8.2f} {items / seconds:>10.0f} '
               f'{1e3 * seconds / bags:>8.1f} {size / 1e6 / seconds:>7.1f}')
-    print('items: messages for write/read, output samples (rows) for load_demonstration; '
+    print('items: messages for write/read, output samples (rows) for load/train; '
           f'total bag size {rows[0][4] / 1e6:.1f} MB')
     return 0
 
