@@ -27,7 +27,7 @@ def test_replayed_test_bag_reaches_the_end(tmp_path):
         exits = g.stop()
     print('\nreplay:', {k: round(v, 3) if isinstance(v, float) else v for k, v in s.items()})
     assert s['n_trajectories'] > 50
-    assert s['max_phase'] >= 0.8   # measured 0.86 (offline replay from t=0: 1.0)
+    assert s['max_phase'] >= 0.95   # measured 1.0 (offline replay: 1.0)
     assert s['latency_ms_p50'] < 50
     assert all(c == 0 for c in exits.values()), str(exits)
     assert g.group_members() == []
