@@ -202,15 +202,18 @@ class BipFilter:
 
     def update(self, y_obs: np.ndarray) -> None:
         """Measurement update with the observed DoFs (data units, model's observed order)."""
-        y = np.asarray(y_obs, dtype=float).reshape(-1)
+        y = y_obs
+        if type(y) is not np.ndarray or y.ndim != 1 or y.dtype != np.float64:
+            y = np.asarray(y_obs, dtype=float).reshape(-1)
         if y.shape[0] != self._z_off.shape[0]:
             raise ValueError(f'expected {self._z_off.shape[0]} observed values, got {y.shape[0]}')
-        if not np.isfinite(y).all():
+        total = float(y.sum())                      # NaN/inf propagate into the sum
+        if not math.isfinite(total) and not np.isfinite(y).all():
             raise ValueError('observation contains NaN or inf')
         z = (y - self._z_off) * self._z_inv_scale
         mu = self._mu_a
         H = self._H
-        phase = mu[0]
+        phase = float(mu[0])
         h = np.empty(self._obs.size)
         w_obs = mu[2:]
         for basis, rows, widx, flat in self._obs_update_groups:
