@@ -14,6 +14,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from bip_ros.paths import natural_key
+
 CSV_RATE_HZ = 30.0
 
 
@@ -35,14 +37,9 @@ class Sequence_:
 
 
 # ---------------------------------------------------------------------- inputs
-def _natural_key(path: Path):
-    import re
-    return [int(t) if t.isdigit() else t for t in re.split(r'(\d+)', path.name)]
-
-
 def _csv_folder(path: Path) -> list[Path]:
     """CSV files directly in ``path`` (natural order), or [] if it holds none."""
-    return sorted((p for p in path.glob('*.csv') if p.is_file()), key=_natural_key)
+    return sorted((p for p in path.glob('*.csv') if p.is_file()), key=natural_key)
 
 
 def load_inputs(inputs: Sequence[str], observed_columns: str | None, rate_hz: float,

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -46,3 +47,9 @@ def default_model_path() -> Path:
 
 def default_bags_dir() -> Path:
     return share_dir() / 'bags'
+
+
+def natural_key(path: Path) -> list:
+    """Sort key that orders ``demo2`` before ``demo10`` (digits compared as numbers)."""
+    return [int(part) if part.isdigit() else part.lower()
+            for part in re.split(r'(\d+)', Path(path).name)]

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import shutil
 import tempfile
 import time
@@ -34,6 +33,7 @@ from typing import Iterable, NamedTuple, Sequence
 import numpy as np
 import yaml
 
+from ..paths import natural_key
 from .recording import Recording
 
 __all__ = [
@@ -339,11 +339,6 @@ def _custom_data(info: dict | None) -> dict[str, str]:
     return {str(k): str(v) for k, v in custom.items()}
 
 
-def _natural_key(path: Path):
-    return [int(part) if part.isdigit() else part.lower()
-            for part in re.split(r'(\d+)', path.name)]
-
-
 def _read_with_rosbags(bag: Path, topics: Sequence[str]) -> _Raw:
     from rosbags.rosbag2 import Reader
 
@@ -368,7 +363,7 @@ def _mcap_files(bag: Path) -> list[Path]:
         listed = [p for p in listed if p.suffix == '.mcap' and p.is_file()]
         if listed:
             return listed
-    return sorted((p for p in bag.glob('*.mcap') if p.is_file()), key=_natural_key)
+    return sorted((p for p in bag.glob('*.mcap') if p.is_file()), key=natural_key)
 
 
 def _recover_with_mcap(bag: Path, topics: Sequence[str]) -> _Raw:
@@ -714,7 +709,7 @@ def find_bags(path) -> list[Path]:
     if _is_bag(root):
         return [root]
     bags = sorted((p for p in root.iterdir() if not p.name.startswith('.') and _is_bag(p)),
-                  key=_natural_key)
+                  key=natural_key)
     if not bags:
         raise BagError(f'{root}: no bags (directories with metadata.yaml or *.mcap) found')
     return bags
