@@ -57,8 +57,8 @@ def phase_message(values) -> Float64MultiArray:
 
 
 class BipNode(LifecycleNode):
-    def __init__(self) -> None:
-        super().__init__('bip_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bip_node', **kwargs)
         self.muscles = declare_muscles(self)
         p = {}
         p['model_path'] = declare(self, 'model_path', '',
@@ -165,8 +165,10 @@ class BipNode(LifecycleNode):
                                  'hand (3)')
             filt = BipFilter(model, cfg)
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
-            self._config_error = f'{path}: {str(exc).splitlines()[0] if str(exc) else exc}'
-            self.get_logger().error(f'configure refused: {self._config_error}')
+            line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            self._config_error = line if line.startswith(str(path)) else f'{path}: {line}'
+            if not self.p['autostart']:     # with autostart main() prints the one line
+                self.get_logger().error(f'configure refused: {self._config_error}')
             return TransitionCallbackReturn.FAILURE
         self.model, self.filter = model, filt
         self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
