@@ -111,9 +111,9 @@ class BipNode(LifecycleNode):
                                          'hand positions outside this box are dropped (m)')
         p['frame_id'] = declare(self, 'frame_id', 'base_link',
                                 'expected hand frame (empty frame ids are accepted)')
-        p['phase_accel_noise'] = declare(self, 'phase_accel_noise', 1e-2,
+        p['phase_accel_noise'] = declare(self, 'phase_accel_noise', 1e-3,
                                          'filter phase-acceleration noise (1/s^3)', lo=0.0, hi=10.0)
-        p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 100.0,
+        p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 1.0,
                                                'scales the model\'s observation noise',
                                                lo=1e-6, hi=1e6)
         self.p = p
