@@ -43,8 +43,8 @@ def _msg_class(typename: str):
 
 
 class Recorder(Node):
-    def __init__(self) -> None:
-        super().__init__('recorder')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
         self.out_dir = Path(declare(self, 'out_dir', 'recordings',
                                     'folder the bags go into', read_only=True))
         self.prefix = declare(self, 'prefix', 'demo', 'bag name prefix', read_only=True)

@@ -9,8 +9,13 @@ with ``wait_for_restart`` the hand stays at rest until the first call (launcher,
 Samples lost to ``dropout_probability`` are not published (a tracker that loses the hand
 sends nothing); ``tracking_loss_at_s`` > 0 simulates the person leaving at that time after the
 start (``/human/tracking`` False, no more samples).
+``/pam/state`` messages with wrong names or lengths, NaN/inf or pressures more than
+``state_margin_pa`` outside the muscle limits, or above ``state_max_rate_hz``, are dropped
+and counted in ``/diagnostics``.
 """
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -19,17 +24,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from bip_ros.control.validation import ValidationError, check_names, check_vector
+from bip_ros.control.validation import RateGuard, ValidationError
 from bip_ros.nodes.common import (LATCHED_QOS, SENSOR_QOS, Diagnostics, RateMeter,
                                   StartupError, declare, now_sec, run, sec_to_stamp)
-from bip_ros.nodes.node_tools import declare_muscles
+from bip_ros.nodes.node_tools import DropLog, declare_muscles, joint_values
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants)
 from bip_ros.sim.robot import RobotModel
 
 
 class SimPartner(Node):
-    def __init__(self) -> None:
-        super().__init__('sim_partner')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('sim_partner', **kwargs)
         self.muscles = declare_muscles(self)
         d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
         self.rate_hz = d('rate_hz', 30.0, 'hand sample rate (Hz)', lo=1.0, hi=1000.0)
@@ -50,6 +55,10 @@ class SimPartner(Node):
                       'hold the hand at rest until the first /sim_partner/restart', read_only=True)
         self.robot_seed = d('robot_seed', 0, 'seed of the robot hand model', lo=0)
         self.frame_id = d('frame_id', 'base_link', 'frame of the hand positions')
+        self.state_margin = d('state_margin_pa', 50000.0, '/pam/state values further than '
+                              'this outside [min, max] are dropped (Pa)', lo=0.0, read_only=True)
+        state_rate = d('state_max_rate_hz', 2000.0, 'flood guard on /pam/state (Hz)', lo=1.0,
+                       read_only=True)
         for name in ('config_path',):
             d(name, '', 'sim_partner.yaml with the population settings; empty: package file',
               read_only=True)
@@ -66,6 +75,9 @@ class SimPartner(Node):
         self.robot = RobotModel(self.muscles, seed=self.robot_seed)
         self.robot_hand = self.robot.rest_hand
         self.repetition = 0
+        self.drops = DropLog(self)
+        self._state_guard = RateGuard(state_rate, burst=50)
+        self.states_accepted = 0
         self.pub_hand = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
         self.pub_tracking = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
         self.create_subscription(JointState, '/pam/state', self._on_state, SENSOR_QOS)
@@ -98,13 +110,20 @@ class SimPartner(Node):
             + f', go in {self.start_delay:.1f} s')
 
     def _on_state(self, msg: JointState) -> None:
-        try:
-            idx = check_names(msg.name, self.muscles.names)
-            p = check_vector(np.asarray(msg.position)[idx] if len(msg.position) == len(idx)
-                             else msg.position, self.muscles.n, 'pressures')
-        except (ValidationError, IndexError):
+        now = time.monotonic()
+        topic = '/pam/state'
+        if not self._state_guard.allow(now):
+            self.drops.drop(topic, 'flood', 'above state_max_rate_hz', now)
             return
-        self.robot_hand = self.robot.hand_position(p)
+        m = self.muscles
+        try:
+            p = joint_values(msg.name, msg.position, m, topic, lo=m.min_pa - self.state_margin,
+                             hi=m.max_pa + self.state_margin)
+        except ValidationError as exc:
+            self.drops.drop(topic, exc.reason, str(exc), now)
+            return
+        self.robot_hand = self.robot.hand_position(np.clip(p, m.min_pa, m.max_pa))
+        self.states_accepted += 1
 
     def _tick(self) -> None:
         now = now_sec(self)
@@ -138,7 +157,8 @@ class SimPartner(Node):
     def _diag(self):
         return Diagnostics.OK, 'tracked' if self.tracked else 'lost', {
             'rate_hz': self.rate.rate(), 'repetition': self.repetition + 1,
-            'onset_s': self.partner.onset_time if self.partner.onset_time is not None else -1.0}
+            'onset_s': self.partner.onset_time if self.partner.onset_time is not None else -1.0,
+            'states_accepted': self.states_accepted, **self.drops.values()}
 
 
 def main(args=None) -> int:

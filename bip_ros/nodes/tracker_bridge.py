@@ -12,7 +12,9 @@ Input (parameter ``input``):
 - ``udp``: datagrams on ``udp_host:udp_port``, ASCII ``t x y z`` or 32 bytes ``<dddd``
   (docs/TRACKER_UDP.md), read by a socket thread.
 
-Every sample goes through a static transform (``axes`` permutation/sign, then ``rpy`` and
+With ``input_frame_id`` set, point/pose/marker inputs stamped in another (non-empty) frame are
+dropped (the static transform is for that one sensor frame). Every sample goes through a static
+transform (``axes`` permutation/sign, then ``rpy`` and
 ``translation``, :class:`bip_ros.io.tracker.StaticTransform`), a sanity check (finite, within
 ``max_distance_m`` of the base), then optional smoothing (``exponential`` or ``one_euro``).
 A 30 Hz timer publishes the latest (``hold``) or interpolated (``linear``) sample, stamped
@@ -59,6 +61,10 @@ class TrackerBridge(Node):
         self.rate_hz = declare(self, 'rate_hz', 30.0, 'output rate, Hz', read_only=True,
                                lo=1.0, hi=1000.0)
         self.frame_id = declare(self, 'frame_id', 'base_link', 'output frame', read_only=True)
+        self.input_frame_id = declare(self, 'input_frame_id', '', 'point/pose/markers: the '
+                                      'sensor frame the static transform is for; inputs in '
+                                      'another (non-empty) frame are dropped; empty: any',
+                                      read_only=True)
         translation = declare(self, 'translation', [0.0, 0.0, 0.0],
                               'sensor frame origin in the robot frame, m', read_only=True)
         rpy = declare(self, 'rpy', [0.0, 0.0, 0.0], 'sensor frame roll, pitch, yaw, rad',
@@ -193,31 +199,58 @@ class TrackerBridge(Node):
         self.drops.drop(where, 'flood', 'above max_input_rate_hz', now)
         return True
 
+    def _wrong_frame(self, frame: str) -> bool:
+        return bool(frame and self.input_frame_id and frame != self.input_frame_id)
+
+    def _frame_drop(self, where: str, frame: str, now: float) -> None:
+        self.drops.drop(where, 'frame', f'frame {frame!r}, expected {self.input_frame_id!r}',
+                        now)
+
     def _on_point(self, msg: PointStamped) -> None:
         now = time.monotonic()
-        if not self._flood('point', now):
-            self._accept((msg.point.x, msg.point.y, msg.point.z), 'point',
-                         stamp_to_sec(msg.header.stamp), now)
+        if self._flood('point', now):
+            return
+        if self._wrong_frame(msg.header.frame_id):
+            self._frame_drop('point', msg.header.frame_id, now)
+            return
+        self._accept((msg.point.x, msg.point.y, msg.point.z), 'point',
+                     stamp_to_sec(msg.header.stamp), now)
 
     def _on_pose(self, msg: PoseStamped) -> None:
         now = time.monotonic()
-        if not self._flood('pose', now):
-            q = msg.pose.position
-            self._accept((q.x, q.y, q.z), 'pose', stamp_to_sec(msg.header.stamp), now)
+        if self._flood('pose', now):
+            return
+        if self._wrong_frame(msg.header.frame_id):
+            self._frame_drop('pose', msg.header.frame_id, now)
+            return
+        q = msg.pose.position
+        self._accept((q.x, q.y, q.z), 'pose', stamp_to_sec(msg.header.stamp), now)
 
     def _on_markers(self, msg: MarkerArray) -> None:
         now = time.monotonic()
         if self._flood('markers', now):
             return
         points, stamps = {}, {}
+        skipped: dict[str, str] = {}        # reason -> an example, when no body is left
         for mk in msg.markers:
             if mk.id < 0 or mk.id % 100 != self.joint_index:
+                continue
+            if self._wrong_frame(mk.header.frame_id):
+                skipped.setdefault('frame', mk.header.frame_id)
                 continue
             q = mk.pose.position
             p = np.array([q.x, q.y, q.z], dtype=float)
             if np.all(np.isfinite(p)):
                 points[mk.id // 100] = self.transform.apply(p)
                 stamps[mk.id // 100] = stamp_to_sec(mk.header.stamp)
+            else:
+                skipped.setdefault('nonfinite', 'position is not 3 finite numbers')
+        if not points and 'frame' in skipped:
+            self._frame_drop('markers', skipped['frame'], now)
+            return
+        if not points and 'nonfinite' in skipped:
+            self.drops.drop('markers', 'nonfinite', skipped['nonfinite'], now)
+            return
         try:
             body = select_body(points, self.body_selection, int(self.body_id))
         except ValueError as exc:
