@@ -57,7 +57,7 @@ class SimPartner(Node):
         self.frame_id = d('frame_id', 'base_link', 'frame of the hand positions')
         self.state_margin = d('state_margin_pa', 50000.0, '/pam/state values further than '
                               'this outside [min, max] are dropped (Pa)', lo=0.0, read_only=True)
-        state_rate = d('state_max_rate_hz', 2000.0, 'flood guard on /pam/state (Hz)', lo=1.0,
+        state_rate = d('state_max_rate_hz', 1000.0, 'flood guard on /pam/state (Hz)', lo=1.0,
                        read_only=True)
         for name in ('config_path',):
             d(name, '', 'sim_partner.yaml with the population settings; empty: package file',
@@ -78,6 +78,7 @@ class SimPartner(Node):
         self.drops = DropLog(self)
         self._state_guard = RateGuard(state_rate, burst=50)
         self.states_accepted = 0
+        self._state_p = None
         self.pub_hand = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
         self.pub_tracking = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
         self.create_subscription(JointState, '/pam/state', self._on_state, SENSOR_QOS)
@@ -122,11 +123,14 @@ class SimPartner(Node):
         except ValidationError as exc:
             self.drops.drop(topic, exc.reason, str(exc), now)
             return
-        self.robot_hand = self.robot.hand_position(np.clip(p, m.min_pa, m.max_pa))
+        self._state_p = np.clip(p, m.min_pa, m.max_pa)     # the hand is computed per tick
         self.states_accepted += 1
 
     def _tick(self) -> None:
         now = now_sec(self)
+        if self._state_p is not None:
+            self.robot_hand = self.robot.hand_position(self._state_p)
+            self._state_p = None
         t = max(now - self.t0, 0.0) if not self.wait else 0.0
         if self.loss_at >= 0 and t >= self.loss_at:
             if self.tracked:

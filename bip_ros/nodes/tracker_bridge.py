@@ -181,7 +181,8 @@ class TrackerBridge(Node):
             if stamp is not None:
                 self._stamps.check(stamp, common.now_sec(self))
             out = p if transform_done else self.transform.apply(p)
-            dist = float(np.linalg.norm(out))
+            with np.errstate(over='ignore'):      # 1e300 -> inf -> dropped as range
+                dist = float(np.linalg.norm(out))
             if dist > self.max_distance_m:
                 raise ValidationError('range', f'{dist:.2f} m from the base > max_distance_m '
                                       f'{self.max_distance_m}')
