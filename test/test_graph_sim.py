@@ -26,6 +26,8 @@ pytestmark = pytest.mark.graph
 #: measured vs predicted trajectory during an interaction: RMSE over muscles and time
 PREDICTION_RMSE_TOL_PA = 30_000.0
 REST_TOL_PA = 15_000.0
+#: bip_node is killed once a muscle is this far from rest (or the phase is past 0.5)
+KILL_DEV_PA = 20_000.0
 
 
 def _hash_tree(path):
@@ -45,6 +47,14 @@ def _near_rest(mon, rest, since, tol):
     with mon.lock:
         rows = [(t, v) for t, v in zip(mon.state.rx, mon.state.v) if t > since]
     return bool(rows) and np.max(np.abs(rows[-1][1] - rest)) <= tol
+
+
+def _near_peak(mon, rest, since):
+    with mon.lock:
+        phase = [v[0] for t, v in zip(mon.phase.rx, mon.phase.v) if t > since]
+        dev = [np.max(np.abs(v - rest)) for t, v in zip(mon.state.rx, mon.state.v)
+               if t > since][-5:]
+    return (bool(phase) and phase[-1] > 0.5) or (len(dev) == 5 and min(dev) > KILL_DEV_PA)
 
 
 def test_graph_with_sim_partner(tmp_path):
@@ -78,13 +88,17 @@ def test_graph_with_sim_partner(tmp_path):
         assert mon.call('/recorder/start')[0]
         assert mon.call('/sim_partner/restart')[0]
         assert _wait_active(mon, True, 15, after=t_reset), 'no new interaction after reset'
-        time.sleep(2.0)
-        # --- SIGKILL bip_node mid-interaction: driver back to rest within the bound
+        # --- SIGKILL bip_node mid-interaction, near the peak of the reach (phase > 0.5 or a
+        # muscle more than KILL_DEV_PA from rest): driver back to rest within the bound
+        t_act = time.time()
+        assert mon.wait_for(lambda m: _near_peak(m, rest, t_act), 15), \
+            'the reach never got near its peak'
         assert mon.call('/recorder/stop')[0]
         hash2 = _hash_tree(rec_dir / 'demo_002')
         assert mon.call('/recorder/start')[0]
         with mon.lock:
             p_kill = mon.state.v[-1].copy()
+            phase_kill = mon.phase.v[-1][0] if mon.phase.v else float('nan')
         t_kill = time.time()
         g.kill('bip_node', signal.SIGKILL)
         # bound: smoother trajectory timeout (1 s) + glide at half the rate limit + settling
@@ -93,7 +107,8 @@ def test_graph_with_sim_partner(tmp_path):
         bound = 1.0 + glide + 1.5
         reached = mon.wait_for(lambda m: _near_rest(m, rest, t_kill, REST_TOL_PA), bound + 5)
         t_safe = time.time() - t_kill
-        print(f'bip_node SIGKILL: max |p - rest| at kill {np.max(np.abs(p_kill - rest)):.0f} Pa,'
+        print(f'bip_node SIGKILL at phase {phase_kill:.3f}: max |p - rest| at kill '
+              f'{np.max(np.abs(p_kill - rest)):.0f} Pa,'
               f' back within {REST_TOL_PA:.0f} Pa of rest after {t_safe:.2f} s (bound '
               f'{bound:.2f} s)')
         assert reached and t_safe <= bound
