@@ -41,11 +41,19 @@ class Scenario:
     violations: int = 0
 
 
+#: every FaultSummary of the session, for the grand total (conftest.pytest_terminal_summary)
+ALL_SUMMARIES: list['FaultSummary'] = []
+
+
 @dataclass
 class FaultSummary:
     """Collects fault-injection counts across a module; ``print_table`` at module teardown."""
 
     scenarios: list[Scenario] = field(default_factory=list)
+    title: str = ''
+
+    def __post_init__(self) -> None:
+        ALL_SUMMARIES.append(self)
 
     def add(self, name: str, injected: int, dropped: int = 0, crashes: int = 0,
             violations: int = 0) -> Scenario:
@@ -54,6 +62,7 @@ class FaultSummary:
         return s
 
     def print_table(self, title: str) -> None:
+        self.title = title
         if not self.scenarios:
             return
         print(f'\n=== fault injection summary: {title} ===')
@@ -66,6 +75,13 @@ class FaultSummary:
                for k in ('injected', 'dropped', 'crashes', 'violations')]
         print(f'{"TOTAL (" + str(len(self.scenarios)) + " scenarios)":44s} {tot[0]:9d} '
               f'{tot[1]:8d} {tot[2]:8d} {tot[3]:10d}')
+
+
+def grand_total() -> tuple[int, int, int, int, int]:
+    """(scenarios, injected, dropped, crashes, violations) over every summary of the session."""
+    sc = [s for summ in ALL_SUMMARIES for s in summ.scenarios]
+    return (len(sc), *(sum(getattr(s, k) for s in sc)
+                       for k in ('injected', 'dropped', 'crashes', 'violations')))
 
 
 def init_rclpy():

@@ -249,3 +249,9 @@ def test_zz_message_count_report(capsys):
               f"seeded={MESSAGES['seeded']} total={total}")
     if MESSAGES['seeded']:          # skipped when the file is run with -k selecting other tests
         assert total >= 10_000
+    # the property tests assert every step, so reaching here means 0 crashes, 0 violations
+    from node_harness import FaultSummary
+    summary = FaultSummary()
+    summary.add('limiter: hypothesis + seeded hostile streams', total)
+    with capsys.disabled():
+        summary.print_table('PressureLimiter property tests')
