@@ -57,8 +57,8 @@ def phase_message(values) -> Float64MultiArray:
 
 
 class BipNode(LifecycleNode):
-    def __init__(self) -> None:
-        super().__init__('bip_node')
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bip_node', **kwargs)
         self.muscles = declare_muscles(self)
         p = {}
         p['model_path'] = declare(self, 'model_path', '',
@@ -111,9 +111,9 @@ class BipNode(LifecycleNode):
                                          'hand positions outside this box are dropped (m)')
         p['frame_id'] = declare(self, 'frame_id', 'base_link',
                                 'expected hand frame (empty frame ids are accepted)')
-        p['phase_accel_noise'] = declare(self, 'phase_accel_noise', 1e-2,
+        p['phase_accel_noise'] = declare(self, 'phase_accel_noise', 1e-3,
                                          'filter phase-acceleration noise (1/s^3)', lo=0.0, hi=10.0)
-        p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 100.0,
+        p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 1.0,
                                                'scales the model\'s observation noise',
                                                lo=1e-6, hi=1e6)
         self.p = p
@@ -165,8 +165,10 @@ class BipNode(LifecycleNode):
                                  'hand (3)')
             filt = BipFilter(model, cfg)
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
-            self._config_error = f'{path}: {str(exc).splitlines()[0] if str(exc) else exc}'
-            self.get_logger().error(f'configure refused: {self._config_error}')
+            line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            self._config_error = line if line.startswith(str(path)) else f'{path}: {line}'
+            if not self.p['autostart']:     # with autostart main() prints the one line
+                self.get_logger().error(f'configure refused: {self._config_error}')
             return TransitionCallbackReturn.FAILURE
         self.model, self.filter = model, filt
         self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
