@@ -9,21 +9,32 @@ with ``wait_for_restart`` the hand stays at rest until the first call (launcher,
 Samples lost to ``dropout_probability`` are not published (a tracker that loses the hand
 sends nothing); ``tracking_loss_at_s`` > 0 simulates the person leaving at that time after the
 start (``/human/tracking`` False, no more samples).
+
+``scenario`` (string, settable at run time through ``/sim_partner/set_parameters``) replaces
+the partner by an exact one: JSON ``{"partner": bip_ros.sim.partner.partner_to_dict(...),
+"start_time": s}``. It applies when set: the hand holds the new participant's rest position
+(the partner's t = 0) until ``start_time`` (node clock, s; absent: ``start_delay_s`` from
+now), then reaches; ``/sim_partner/restart`` replays it from ``start_delay_s``. ``bip-ros
+report --graph`` drives the BIP scenarios of the protocol this way.
 """
 from __future__ import annotations
+
+import json
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
+from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
 
 from bip_ros.control.validation import ValidationError, check_names, check_vector
 from bip_ros.nodes.common import (LATCHED_QOS, SENSOR_QOS, Diagnostics, RateMeter,
                                   StartupError, declare, now_sec, run, sec_to_stamp)
 from bip_ros.nodes.node_tools import declare_muscles
-from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants)
+from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants,
+                                 partner_from_dict)
 from bip_ros.sim.robot import RobotModel
 
 
@@ -50,6 +61,8 @@ class SimPartner(Node):
                       'hold the hand at rest until the first /sim_partner/restart', read_only=True)
         self.robot_seed = d('robot_seed', 0, 'seed of the robot hand model', lo=0)
         self.frame_id = d('frame_id', 'base_link', 'frame of the hand positions')
+        scenario = d('scenario', '', 'JSON {"partner": partner_to_dict(...), "start_time": s}: '
+                     'an exact partner, applied when set (see the module doc); empty: none')
         for name in ('config_path',):
             d(name, '', 'sim_partner.yaml with the population settings; empty: package file',
               read_only=True)
@@ -73,8 +86,53 @@ class SimPartner(Node):
         self.rate = RateMeter()
         self.diag = Diagnostics(self)
         self.diag.add('partner', self._diag)
+        self.scenario = None
         self._new_partner()
+        if scenario:
+            try:
+                self._apply_scenario(*self.parse_scenario(scenario))
+            except ValueError as exc:
+                raise StartupError(f'parameter scenario: {exc}') from None
+        self.add_on_set_parameters_callback(self._on_params)
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+
+    @staticmethod
+    def parse_scenario(text: str) -> tuple[dict, float | None]:
+        """(partner description, start_time or None); ``ValueError`` when malformed."""
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f'not JSON ({exc})') from None
+        if not isinstance(d, dict) or not isinstance(d.get('partner'), dict):
+            raise ValueError('expected an object with a "partner" object')
+        partner_from_dict(d['partner'])          # validates
+        st = d.get('start_time')
+        if st is not None and not (isinstance(st, (int, float)) and np.isfinite(st)):
+            raise ValueError(f'start_time must be a number, got {st!r}')
+        return d['partner'], None if st is None else float(st)
+
+    def _on_params(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == 'scenario' and p.value:
+                try:
+                    self._apply_scenario(*self.parse_scenario(p.value))
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=f'scenario: {exc}')
+        return SetParametersResult(successful=True)
+
+    def _apply_scenario(self, desc: dict, start_time: float | None) -> None:
+        self.scenario = desc
+        self.wait = False
+        self.partner = partner_from_dict(desc)
+        self.t0 = start_time if start_time is not None else now_sec(self) + self.start_delay
+        self.tracked = True
+        self.pub_tracking.publish(Bool(data=True))
+        p = self.partner
+        self.get_logger().info(
+            f'scenario: {p.params.participant} {p.mode} {p.speed}'
+            + (f', pause {p.pause_s:g} s' if p.pause_s else '')
+            + (f', goal {np.round(p.goal, 3).tolist()}' if p.goal is not None else '')
+            + f', go in {self.t0 - now_sec(self):.2f} s')
 
     def _new_partner(self) -> None:
         person = self.people[self.participant]
@@ -126,6 +184,10 @@ class SimPartner(Node):
         self.rate.tick()
 
     def _srv_restart(self, req, resp):
+        if self.scenario is not None:
+            self._apply_scenario(self.scenario, None)
+            resp.success, resp.message = True, f'scenario again in {self.start_delay:.1f} s'
+            return resp
         if self.wait:
             self.wait = False              # the first restart starts the first reach
         else:

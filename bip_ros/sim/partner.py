@@ -26,7 +26,7 @@ from bip_ros import paths
 from bip_ros.config import load_params
 
 __all__ = ['SPEEDS', 'PartnerConfig', 'PartnerParams', 'Partner', 'make_participants',
-           'min_jerk_coefficients', 'lead_goal']
+           'min_jerk_coefficients', 'lead_goal', 'partner_to_dict', 'partner_from_dict']
 
 SPEEDS = ('fast', 'normal', 'slow', 'none')
 
@@ -148,6 +148,7 @@ class Partner:
         self.goal = None if goal is None else np.asarray(goal, float).reshape(3)
         self.pause_s = float(pause_s)
         self.min_replan_s = float(min_replan_s)
+        self.seed = None if seed is None else int(seed)   # None: the participant's own seed
         self.duration_s = params.reach_duration(speed) if speed != 'none' else float('inf')
         self._rng = np.random.default_rng(params.seed if seed is None else seed)
         self.reset()
@@ -234,3 +235,34 @@ def lead_goal(config: PartnerConfig, rng: np.random.Generator) -> np.ndarray:
     """A participant's own handshake end point, uniform in the configured box."""
     return rng.uniform(config.lead_goal_min_xyz, config.lead_goal_max_xyz)
 
+
+
+def partner_to_dict(partner: Partner) -> dict:
+    """Everything that defines ``partner`` (participant, population config, speed, mode, goal,
+    pause, seed) as plain JSON-able values; :func:`partner_from_dict` rebuilds an equal one."""
+    from dataclasses import asdict
+    return {'params': asdict(partner.params), 'speed': partner.speed, 'mode': partner.mode,
+            'goal': None if partner.goal is None else [float(v) for v in partner.goal],
+            'pause_s': partner.pause_s, 'seed': partner.seed,
+            'min_replan_s': partner.min_replan_s}
+
+
+def partner_from_dict(d: dict) -> Partner:
+    """The inverse of :func:`partner_to_dict`; raises ``ValueError`` on a bad description."""
+    try:
+        raw = dict(d['params'])
+        cfg = {k: (tuple(v) if isinstance(v, list) else v)
+               for k, v in dict(raw.pop('config')).items()}
+        unknown = set(cfg) - set(PartnerConfig.__dataclass_fields__)
+        unknown |= set(raw) - set(PartnerParams.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f'unknown fields {sorted(unknown)}')
+        raw['posture_offset'] = tuple(float(v) for v in raw['posture_offset'])
+        params = PartnerParams(**raw, config=PartnerConfig(**cfg))
+        goal = d.get('goal')
+        return Partner(params, str(d.get('speed', 'normal')), str(d.get('mode', 'lead')),
+                       goal=None if goal is None else np.asarray(goal, float),
+                       pause_s=float(d.get('pause_s', 0.0)), seed=d.get('seed'),
+                       min_replan_s=float(d.get('min_replan_s', 0.25)))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(f'bad partner description: {exc!r}') from None
