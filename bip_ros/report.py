@@ -1,6 +1,7 @@
 """``bip-ros report --out DIR``: the paper's handshake experiment (§IV) re-run in simulation.
 
-Pipeline (ROS-free; ``--graph`` would run the same protocol through the node graph):
+Pipeline (ROS-free; with ``--graph`` the BIP interactions run through the node graph, see
+``bip_ros.report_graph``):
 
 1. train a model on the simulated training set (``protocol.training_set``: 12 open-loop
    trajectories x 3 participants x 3 repetitions = 108 demonstrations; hand x/y/z observed,
@@ -15,10 +16,14 @@ Pipeline (ROS-free; ``--graph`` would run the same protocol through the node gra
 
 ``--quick`` shrinks every set (12 demonstrations, 1 trained + 1 new participant, one
 repetition) so the whole report runs in seconds; the numbers are then only a smoke test.
+
+``--graph`` runs the BIP and pause interactions (the same partners, speeds, goals and pauses)
+one after the other through one running node graph instead of ``sim.closed_loop.BipPolicy``
+(about 12 s each: 10 quick ones take ~2.5 min, the 72 full ones ~15 min); the static
+open-loop scenarios involve no BIP and stay on the core simulator.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import sys
@@ -97,6 +102,7 @@ CLAIMS = (
 
 # ====================================================================== CLI
 def add_parser(sub) -> None:
+    import argparse
     p = sub.add_parser(
         'report', help="re-run the paper's handshake experiment in simulation and write a report",
         description="Train on the simulated 108-demonstration training set, run the paper's "
@@ -107,7 +113,12 @@ def add_parser(sub) -> None:
                    help='reduced protocol (12 demos, 2 test participants, 1 repetition)')
     p.add_argument('--seed', type=int, default=0, help='seed of every simulated set')
     p.add_argument('--graph', action='store_true',
-                   help='run the test interactions through the ROS node graph (not available yet)')
+                   help='run the BIP interactions through one running ROS node graph '
+                        '(~12 s each; the static scenarios stay on the core simulator)')
+    p.add_argument('--graph-backend', choices=('sim', 'internal'), default='sim',
+                   help='--graph: sim = the sim_plant node over DDS (default); internal = the '
+                        'plant inside pam_driver')
+    p.add_argument('--graph-limit', type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument('--phase-accel-noise', type=float, default=None, metavar='Q',
                    help='phase-acceleration noise of the closed-loop filter (1/s^3; default '
                         'sim.closed_loop.DEFAULT_PHASE_ACCEL_NOISE)')
@@ -118,15 +129,12 @@ def add_parser(sub) -> None:
 def cmd_report(args) -> int:
     from bip_ros.cli import CliError
 
+    graph = None
+    limit = getattr(args, 'graph_limit', None)
+    if limit is not None and not (args.graph and limit >= 1):
+        raise CliError('--graph-limit needs --graph and a value >= 1')
     if args.graph:
-        if importlib.util.find_spec('bip_ros.launcher') is None:
-            raise CliError('--graph: running the report through the ROS node graph is not '
-                           'available yet (no bip_ros.launcher)')
-        launcher = __import__('bip_ros.launcher', fromlist=['run_bip_interactions'])
-        if not hasattr(launcher, 'run_bip_interactions'):
-            raise CliError('--graph: not available yet (bip_ros.launcher has no '
-                           'run_bip_interactions)')
-        raise CliError('--graph: not available yet (the report does not drive the launcher)')
+        graph = {'backend': args.graph_backend, 'limit': limit}
     q = args.phase_accel_noise
     if q is not None and not (math.isfinite(q) and q >= 0):
         raise CliError(f'--phase-accel-noise must be a finite number >= 0, got {q}')
@@ -134,8 +142,13 @@ def cmd_report(args) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(f'{out}: exists and is not a folder')
     out.mkdir(parents=True, exist_ok=True)
-    result = build_report(out, quick=args.quick, seed=args.seed, phase_accel_noise=q,
-                          log=None if args.quiet else _log)
+    try:
+        result = build_report(out, quick=args.quick, seed=args.seed, phase_accel_noise=q,
+                              log=None if args.quiet else _log, graph=graph)
+    except RuntimeError as exc:
+        if graph is None:
+            raise
+        raise CliError(f'--graph: {exc}') from None
     print(f'report: {result["report"]} ({len(result["figures"])} figures) in '
           f'{result["elapsed_s"]:.1f} s')
     return 0
@@ -211,7 +224,10 @@ class Interaction:
 
 # ====================================================================== experiment
 def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | None,
-                   log=None) -> dict:
+                   log=None, graph: dict | None = None, out: Path | None = None) -> dict:
+    """Train, run the static and BIP tests; ``graph`` (``{'backend', 'limit'}``) runs the BIP
+    and pause interactions through the node graph (``bip_ros.report_graph``), ``limit``
+    keeping only the first ones (bip then pause order)."""
     from bip_ros.core.filter import FilterConfig
     from bip_ros.core.model import BipModel
     from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig, DEFAULT_PHASE_ACCEL_NOISE
@@ -251,14 +267,36 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
     pause = bip_test_partners(seed=seed, n_trained=size.n_trained, n_new=size.n_new,
                               speeds=('normal',), n_repetitions=1, pause_s=size.pause_s)
     pairs = bip + pause
+    graph_info = None
+    if graph is not None and graph.get('limit'):
+        pairs = pairs[:int(graph['limit'])]
     partners = [p for p, _ in pairs]
     infos = [dict(i) for _, i in pairs]
-    policies = [BipPolicy(model, sim.muscles, BipPolicyConfig(filter=FilterConfig(
-        phase_accel_noise=q, max_rollout_samples=300))) for _ in partners]
-    recs = run_interactions(partners, policies, size.duration_s, sim=sim, seed=seed + 2,
-                            infos=infos)
-    timings['BIP tests'] = time.perf_counter() - t1
-    say(f'  {len(bip)} BIP + {len(pause)} pause interactions ({timings["BIP tests"]:.1f} s)')
+    n_bip = min(len(bip), len(pairs))
+    if graph is None:
+        policies = [BipPolicy(model, sim.muscles, BipPolicyConfig(filter=FilterConfig(
+            phase_accel_noise=q, max_rollout_samples=300))) for _ in partners]
+        recs = run_interactions(partners, policies, size.duration_s, sim=sim, seed=seed + 2,
+                                infos=infos)
+        histories = [pol.history for pol in policies]
+        key = 'BIP tests'
+    else:
+        from bip_ros.report_graph import GraphReportOptions, run_bip_graph
+        gdir = Path(out if out is not None else '.') / 'graph'
+        gdir.mkdir(parents=True, exist_ok=True)
+        model_path = model.save(gdir / 'model.npz')
+        say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions through the node graph '
+            f'(~12 s each)')
+        res = run_bip_graph(model_path, partners, infos, size.duration_s, q, sim.muscles,
+                            gdir / 'logs', seed=seed,
+                            options=GraphReportOptions(backend=graph.get('backend', 'sim')),
+                            log=log)
+        recs, histories = res['recs'], res['histories']
+        graph_info = {**res['info'], 'stats': res['stats'], 'limit': graph.get('limit'),
+                      'n_scenarios': len(bip) + len(pause)}
+        key = 'BIP tests (graph)'
+    timings[key] = time.perf_counter() - t1
+    say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions ({timings[key]:.1f} s)')
 
     t1 = time.perf_counter()
     items: list[Interaction] = []
@@ -267,20 +305,20 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
         items.append(Interaction('static', f'Static ({k})', rec.info['speed'],
                                  rec.info['participant'],
                                  rec.info['trained_participant'] == 'true', rec))
-    for j, (rec, partner, pol) in enumerate(zip(recs, partners, policies)):
+    for j, (rec, partner, hist) in enumerate(zip(recs, partners, histories)):
         kind = 'pause' if j >= len(bip) else 'bip'
         speed = rec.info['speed']
         items.append(Interaction(kind, f'BIP ({speed})' if kind == 'bip' else 'BIP (pause)',
                                  speed, rec.info['participant'],
                                  rec.info['trained_participant'] == 'true', rec,
-                                 history=pol.history, onset=partner.onset_time,
+                                 history=hist, onset=partner.onset_time,
                                  end=partner.end_time,
                                  goal=None if partner.goal is None else partner.goal.copy()))
     for it in items:
         it.ttc = ttc(it.rec)
     timings['TTC'] = time.perf_counter() - t1
     return {'sim': sim, 'model': model, 'demos': demos, 'items': items, 'timings': timings,
-            'phase_accel_noise': q, 'size': size}
+            'phase_accel_noise': q, 'size': size, 'graph': graph_info}
 
 
 # ====================================================================== analysis
@@ -889,13 +927,18 @@ def _phase_markdown(stats) -> list[str]:
 
 
 def build_report(out: Path, quick: bool = False, seed: int = 0,
-                 phase_accel_noise: float | None = None, log=None) -> dict:
-    """Run the experiment and write ``out/report.md`` + figures; returns paths and numbers."""
+                 phase_accel_noise: float | None = None, log=None,
+                 graph: dict | None = None) -> dict:
+    """Run the experiment and write ``out/report.md`` + figures; returns paths and numbers.
+
+    ``graph``: ``{'backend': 'sim'|'internal', 'limit': int|None}`` runs the BIP interactions
+    through the node graph (see ``run_experiment``)."""
     t_start = time.perf_counter()
     say = log or (lambda m: None)
     size = QUICK if quick else FULL
-    say(f'bip-ros report ({"quick" if quick else "full"} protocol, seed {seed})')
-    exp = run_experiment(size, seed, phase_accel_noise, log)
+    say(f'bip-ros report ({"quick" if quick else "full"} protocol, seed {seed}'
+        f'{", BIP through the node graph" if graph is not None else ""})')
+    exp = run_experiment(size, seed, phase_accel_noise, log, graph=graph, out=Path(out))
     items, sim, model = exp['items'], exp['sim'], exp['model']
     t1 = time.perf_counter()
     table = ttc_table(items)
@@ -941,6 +984,8 @@ def build_report(out: Path, quick: bool = False, seed: int = 0,
         'trajectory_muscle': sim.muscles.names[traj_muscle],
         'histogram_muscle': corr['muscle_name'],
         'timings_s': exp['timings'], 'elapsed_s': elapsed,
+        'runner': 'graph' if exp['graph'] is not None else 'core',
+        'graph': exp['graph'],
     }
     (out / 'report.json').write_text(json.dumps(summary, indent=1, default=float))
     md = _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test, elapsed)
@@ -950,10 +995,44 @@ def build_report(out: Path, quick: bool = False, seed: int = 0,
             'summary': summary}
 
 
+def _graph_markdown(gi: dict) -> list[str]:
+    st = gi['stats']
+    n = gi['n_interactions']
+    per = np.array([s['wall_s'] for s in st]) if st else np.zeros(1)
+    gaps = max((s['max_hand_gap_s'] for s in st), default=float('nan'))
+    delay = np.array([s['start_delay_s'] for s in st]) if st else np.zeros(1)
+    lim = (f' **Limited** to the first {n} of the {gi["n_scenarios"]} BIP + pause scenarios '
+           '(`--graph-limit`): groups that are missing make their claims "not testable".'
+           if gi.get('limit') else '')
+    bad = {k: v for k, v in gi['exit_codes'].items() if v not in (0, None)}
+    return [
+        f'- **Runner: the ROS node graph.** The {n} BIP/pause interactions ran one after the '
+        f'other through one running graph ({", ".join(gi["nodes"])} as processes, '
+        f'`--graph-backend {gi["backend"]}`, ROS_DOMAIN_ID {gi["domain_id"]}; start-up '
+        f'{gi["startup_s"]:.1f} s, {per.mean():.1f} s per interaction, '
+        f'{gi["elapsed_s"]:.0f} s in all). Per interaction: `/bip_node/reset`, wait for the '
+        f"robot at rest, sim_partner's `scenario` parameter set to the exact partner of the "
+        f'core path (same participant parameters, speed, goal, pause and seed), '
+        f'`/bip_node/start` at its go signal (median {np.median(delay) * 1e3:.0f} ms late), '
+        f'then 10 s of `/human/right_hand`, `/bip/phase`, `/bip/trajectory`, `/pam/reference` '
+        f'and `/pam/state` from the monitor. The hand is resampled onto the 30 Hz grid of the '
+        f'core path (largest gap between received hand samples {gaps * 1e3:.0f} ms); the '
+        f'phase rows are the `/bip/phase` messages, the inference steps the '
+        f'`/bip/trajectory` messages. The model is the one trained above (`graph/model.npz`); '
+        f"bip_node's filter noise, 3 Hz re-plans and 0.1 s steps match the core path, while "
+        f'the smoother node also rate-limits (`max_rate_fraction`). The static scenarios '
+        f'are open loop (no BIP) and stay on the core simulator. Shutdown: '
+        f'{"clean" if not bad else "exit codes " + json.dumps(bad)}; logs: `graph/logs`.'
+        + lim]
+
+
 def _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test, elapsed):
     size = exp['size']
+    gi = exp.get('graph')
     cmd = 'bip-ros report --out DIR' + (' --quick' if summary['quick'] else '') + \
-        (f' --seed {summary["seed"]}' if summary['seed'] else '')
+        (f' --seed {summary["seed"]}' if summary['seed'] else '') + \
+        ((' --graph' + (f' --graph-backend {gi["backend"]}' if gi['backend'] != 'sim' else '')
+          + (f' --graph-limit {gi["limit"]}' if gi['limit'] else '')) if gi else '')
     held = sum(c['verdict'] == 'holds' for c in claims)
     L = [f'# BIP handshake experiment in simulation{" (quick protocol)" if summary["quick"] else ""}',
          '',
@@ -981,6 +1060,7 @@ def _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test
          f'sampled and alpha-beta smoothed (alpha 0.5, beta 0.1) at 10 Hz, clamped to the muscle '
          f'limits, tracked by the 500 Hz PID and plant. Filter phase-acceleration noise '
          f'{summary["phase_accel_noise"]:g} 1/s^3.',
+         *(_graph_markdown(gi) if gi else []),
          '',
          '## 1. Time-to-Completion (Table I)',
          '',
@@ -1067,6 +1147,9 @@ def _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test
           '- Everything is simulated: partner (`sim.partner`), arm (`sim.robot`), valves and '
           'muscles (`sim.plant`), driver PID (`control.pid`). Numbers describe the simulation, '
           'not the paper\'s robot.',
-          '- `--graph` (the same protocol through the ROS node graph) is not available yet.',
+          ('- BIP interactions ran through the ROS node graph (`--graph`, see above); the '
+           'static ones on the core simulator.' if gi else
+           '- BIP interactions ran on the core simulator (`sim.closed_loop.BipPolicy`); '
+           '`--graph` runs them through the ROS node graph.'),
           '- Raw numbers: `report.json`.', '']
     return '\n'.join(L)
