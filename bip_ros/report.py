@@ -775,7 +775,8 @@ def fig_phase_distributions(path, stats):
     axes[1, 1].set_xlabel('phase velocity (1/s)')
     for ax in axes[:, 1]:
         ax.set_ylabel('interactions')
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:     # no pause interactions (--graph-limit)
+            ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -1055,7 +1056,9 @@ def _markdown(summary, table, stats, claims, corr, exp, traj_muscle, sim, n_test
          f'{size.pause_s:g} s pause before the reaction ({summary["n_pause_interactions"]} '
          'interactions, not counted above; same participants, end points and seeds as the '
          'first normal repetition).',
-         f'- Closed loop (`bip_ros.sim.closed_loop.BipPolicy`): every 30 Hz hand sample into the '
+         (f'- Closed loop of the core path (`bip_ros.sim.closed_loop.BipPolicy`; in this run '
+          f'bip_node, smoother and pam_driver do the same, next item): ' if gi else
+          f'- Closed loop (`bip_ros.sim.closed_loop.BipPolicy`): ') + f'every 30 Hz hand sample into the '
          f'filter, a trajectory from the current phase to 1 re-planned at 3 Hz (0.1 s steps), '
          f'sampled and alpha-beta smoothed (alpha 0.5, beta 0.1) at 10 Hz, clamped to the muscle '
          f'limits, tracked by the 500 Hz PID and plant. Filter phase-acceleration noise '
