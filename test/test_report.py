@@ -77,10 +77,12 @@ def test_claims_table_has_one_row_per_claim(quick_report):
     assert len(rows) == len(CLAIMS)
 
 
-def test_graph_is_a_clear_error(tmp_path, capsys):
-    assert main(['report', '--graph', '--out', str(tmp_path)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and 'not available yet' in err[0]
+def test_graph_limit_without_graph_is_a_clear_error(tmp_path, capsys):
+    # --graph itself runs the graph (test_report_graph.py); its hidden size option needs it
+    for extra in (['--graph-limit', '2'], ['--graph', '--graph-limit', '0']):
+        assert main(['report', *extra, '--out', str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and '--graph-limit' in err[0]
 
 
 # ---------------------------------------------------------------------- BipPolicy
