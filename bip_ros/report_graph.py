@@ -208,6 +208,11 @@ def run_bip_graph(model_path: Path, partners: list[Partner], infos: list[dict],
     exits: dict = {}
     try:
         cl = _Clients(mon)
+        # the monitor must have matched bip_node's publishers before the first interaction
+        # (the first full run lost interaction 1's /bip/phase to discovery and retried it)
+        topics = ('/bip/phase', '/bip/trajectory', '/pam/reference', '/pam/state')
+        mon.wait_for(lambda m: all(m.node.count_publishers(t) > 0 for t in topics), 20.0)
+        time.sleep(0.5)
         for j, (partner, info) in enumerate(zip(partners, infos)):
             t_i = time.perf_counter()
             label = (f'{info.get("participant", "?")} {info.get("speed", "?")}'
