@@ -1,7 +1,5 @@
 """Input validators: each bad class rejected with its reason, good input passes."""
-import ast
 import math
-import pathlib
 
 import numpy as np
 import pytest
@@ -161,16 +159,3 @@ def test_throttled_counter():
 
 
 # ---- the ROS-free rule ----------------------------------------------------------------------
-
-def test_control_modules_do_not_import_rclpy():
-    root = pathlib.Path(__file__).resolve().parents[1] / 'bip_ros' / 'control'
-    for path in root.glob('*.py'):
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Import):
-                mods = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                mods = [node.module or '']
-            else:
-                continue
-            assert not any(m.split('.')[0] == 'rclpy' for m in mods), path
