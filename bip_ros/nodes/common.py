@@ -207,6 +207,20 @@ class RateMeter:
 
 
 # ---------------------------------------------------------------------- main()
+def make_executor():
+    """rclpy's C++ EventsExecutor where this rclpy has it (Jazzy backport, several times less
+    overhead per message than the Python executor: matters for the 500 Hz nodes on a small
+    PC), else the SingleThreadedExecutor. ``BIP_ROS_EXECUTOR=single`` forces the latter."""
+    import os
+    if os.environ.get('BIP_ROS_EXECUTOR', '') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:
+            pass
+    return rclpy.executors.SingleThreadedExecutor()
+
+
 def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int:
     """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
 
@@ -243,7 +257,7 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
     code = 0
     try:
         node = make_node()
-        executor = rclpy.executors.SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         # Wake at least every 0.2 s to see the stop flag (rclpy's own signal handler, which
         # would wake the wait set, is off so that close() still has a live context).
