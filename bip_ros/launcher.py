@@ -262,7 +262,11 @@ class Monitor:
         n.create_subscription(JointState, '/pam/state', self._on_state, c.SENSOR_QOS)
         n.create_subscription(Bool, '/bip/active', self._on_active, c.LATCHED_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, c.RELIABLE_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        try:                        # the same low-overhead executor as the nodes (common.run)
+            from rclpy.experimental import EventsExecutor
+            self.executor = EventsExecutor(context=self.context)
+        except ImportError:
+            self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(n)
         self._stop = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
