@@ -311,19 +311,18 @@ class Monitor:
             if rx is not None:
                 self.latency.append(now - rx)
 
-    def _on_ref(self, m) -> None:
+    def _append_joint_state(self, series: 'Series', m) -> None:
         with self.lock:
             self.names = self.names or list(m.name)
-            self.reference.rx.append(time.time())
-            self.reference.t.append(self._stamp(m.header))
-            self.reference.v.append(np.asarray(m.position))
+            series.rx.append(time.time())
+            series.t.append(self._stamp(m.header))
+            series.v.append(np.asarray(m.position))
+
+    def _on_ref(self, m) -> None:
+        self._append_joint_state(self.reference, m)
 
     def _on_state(self, m) -> None:
-        with self.lock:
-            self.names = self.names or list(m.name)
-            self.state.rx.append(time.time())
-            self.state.t.append(self._stamp(m.header))
-            self.state.v.append(np.asarray(m.position))
+        self._append_joint_state(self.state, m)
 
     def _on_active(self, m) -> None:
         with self.lock:
@@ -568,8 +567,12 @@ def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
             g.start('sim_partner', {'speed': opts.speed, 'participant_index': opts.participant,
                                     'seed': opts.seed, 'wait_for_restart': True,
                                     'start_delay_s': 1.0, **opts.partner_params})
+        # Up = every stream seen and the driver's supervisor out of its start-up ramp (state
+        # 'ok' in its /diagnostics): until then the driver may still be settling.
         ok = mon.wait_for(lambda m: m.state.rx and m.active.rx and
-                          (m.hand.rx or opts.replay) and m.reference.rx, opts.startup_timeout_s)
+                          (m.hand.rx or opts.replay) and m.reference.rx and
+                          m.diag.get('pam_driver: safety', {}).get('state') == 'ok',
+                          opts.startup_timeout_s)
         dead = [n for n, a in g.alive().items() if not a]
         if dead or not ok:
             why = f'exited: {", ".join(dead)}' if dead else 'no driver state/bip_node seen'
