@@ -51,7 +51,7 @@ setup(
     entry_points={
         'console_scripts': [
             'bip-ros = bip_ros.cli:main',
-            *[f'{node} = {PACKAGE}.nodes.{node}:main' for node in NODES],
+            *[f'{node} = {PACKAGE}.ros.nodes.{node}:main' for node in NODES],
         ],
     },
 )

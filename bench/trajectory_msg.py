@@ -24,7 +24,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 from bip_ros import paths  # noqa: E402
 from bip_ros.core.filter import BipFilter  # noqa: E402
 from bip_ros.core.model import BipModel  # noqa: E402
-from bip_ros.nodes.common import TrajectoryBuilder  # noqa: E402
+from bip_ros.ros.convert import TrajectoryBuilder  # noqa: E402
 
 
 def naive(names, times, pos, stamp):

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bip_ros import paths
-from bip_ros.config import ConfigError, load_params
+from bip_ros.params import ConfigError, load_params
 
 __all__ = ['PidGains', 'PidController']
 

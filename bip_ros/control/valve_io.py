@@ -1,6 +1,6 @@
 """The PAM driver's hardware boundary: write valve commands, read muscle pressures.
 
-ROS-free. The driver (``bip_ros.nodes.pam_driver``) calls, from its 500 Hz control thread and
+ROS-free. The driver (``bip_ros.ros.nodes.pam_driver``) calls, from its 500 Hz control thread and
 only from that thread:
 
 - ``read_pressures() -> (stamp, pa)`` once per tick, before computing the command;

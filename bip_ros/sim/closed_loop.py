@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bip_ros.config import MuscleSet
+from bip_ros.params import MuscleSet
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.smoother import AlphaBetaSmoother

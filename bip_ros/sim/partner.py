@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from bip_ros import paths
-from bip_ros.config import load_params
+from bip_ros.params import load_params
 
 __all__ = ['SPEEDS', 'PartnerConfig', 'PartnerParams', 'Partner', 'make_participants',
            'min_jerk_coefficients', 'lead_goal', 'partner_to_dict', 'partner_from_dict']

@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from bip_ros.config import MuscleSet
+from bip_ros.params import MuscleSet
 from bip_ros.control.pid import PidController, PidGains
 from bip_ros.io.recording import Recording
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, PartnerParams, lead_goal,

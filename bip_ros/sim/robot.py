@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from bip_ros.config import MuscleSet
+from bip_ros.params import MuscleSet
 
 __all__ = ['JOINTS', 'RobotModel']
 

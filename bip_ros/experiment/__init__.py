@@ -1,0 +1,1 @@
+"""The paper's experiment in simulation: run, statistics, claims, figures, markdown."""

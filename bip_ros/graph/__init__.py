@@ -1,0 +1,1 @@
+"""The running node graph as processes: start, supervise, monitor, analyse, plot."""

@@ -1,0 +1,459 @@
+"""``bip_node``: the BIP filter in the graph (lifecycle node).
+
+Every ``/human/right_hand`` observation that passes validation is assimilated as it arrives
+(``dt`` from the message stamps); ``/bip/phase`` is published with each update and
+``/bip/trajectory`` (the predicted pressures from the current phase, plus ``lookahead_s``, to
+phase 1, one point every ``trajectory_dt`` s) at ``publish_rate_hz`` or after every
+observation (``publish_on_observation``).
+
+Interaction logic (``/bip/active``, latched):
+- idle: the first accepted hand position is the initial one; an interaction starts when the
+  hand moves more than ``start_threshold_m`` from it, or on ``/bip_node/start``. The filter is
+  reset and first fed the observations of the last ``pre_start_s`` s (the still hand before
+  the reach is part of the demonstrations).
+- it ends (active False) when tracking is lost (``/human/tracking`` False, or no valid hand
+  for ``tracking_timeout_s``), on ``/bip_node/reset``, or when the phase reaches
+  ``end_phase`` and the hand has stayed within ``still_radius_m`` for ``end_still_s``; the
+  node is then ready for the next one. A hand that jumps more than ``max_jump_m`` between two
+  samples while idle (a new track) re-captures the initial position.
+
+Lifecycle: configure loads the model (``model_path``) and checks it against the muscle set;
+publishers, subscriptions, services and timers are created there and destroyed on
+cleanup/shutdown. With ``autostart`` (default) the node configures and activates itself.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import State, TransitionCallbackReturn
+from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from bip_ros import paths
+from bip_ros.control.validation import (RateGuard, StampChecker, ThrottledCounter,
+                                        ValidationError, check_vector)
+from bip_ros.ros.convert import TrajectoryBuilder, now_sec, sec_to_stamp, stamp_to_sec
+from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
+from bip_ros.ros.diagnostics import Diagnostics, RateMeter
+from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.runtime import StartupError, run
+
+PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
+
+
+def phase_message(values) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label='|'.join(PHASE_LABELS), size=4, stride=4)]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+class BipNode(LifecycleNode):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bip_node', **kwargs)
+        self.muscles = declare_muscles(self)
+        p = {}
+        p['model_path'] = declare(self, 'model_path', '',
+                                  'BIP model file (npz); empty: the package default', read_only=True)
+        p['autostart'] = declare(self, 'autostart', True,
+                                 'configure and activate at start (plain ros2 run)', read_only=True)
+        p['publish_rate_hz'] = declare(self, 'publish_rate_hz', 3.0,
+                                       '/bip/trajectory rate (Hz)', lo=0.1, hi=100.0)
+        p['publish_on_observation'] = declare(self, 'publish_on_observation', False,
+                                              'publish /bip/trajectory after every observation')
+        p['lookahead_s'] = declare(self, 'lookahead_s', 0.0,
+                                   'trajectory starts this far ahead of the current phase (s)',
+                                   lo=0.0, hi=2.0)
+        p['trajectory_dt'] = declare(self, 'trajectory_dt', 0.1,
+                                     'time between trajectory points (s)', lo=0.01, hi=1.0)
+        p['max_trajectory_points'] = declare(self, 'max_trajectory_points', 100,
+                                             'cap on the points of one trajectory', lo=2, hi=2000)
+        p['start_threshold_m'] = declare(self, 'start_threshold_m', 0.05,
+                                         'hand displacement that starts an interaction (m)',
+                                         lo=0.001, hi=1.0)
+        p['pre_start_s'] = declare(self, 'pre_start_s', 1.0,
+                                   'observations before the start fed to the filter (s)',
+                                   lo=0.0, hi=5.0)
+        p['tracking_timeout_s'] = declare(self, 'tracking_timeout_s', 0.5,
+                                          'no valid hand for this long = tracking lost (s)',
+                                          lo=0.05, hi=10.0)
+        p['end_phase'] = declare(self, 'end_phase', 0.97,
+                                 'phase from which a still hand ends the interaction',
+                                 lo=0.5, hi=1.0)
+        p['end_still_s'] = declare(self, 'end_still_s', 1.0,
+                                   'hand still this long at the end ends the interaction (s)',
+                                   lo=0.0, hi=30.0)
+        p['still_radius_m'] = declare(self, 'still_radius_m', 0.02,
+                                      'a hand within this radius counts as still (m)',
+                                      lo=0.001, hi=0.5)
+        p['max_jump_m'] = declare(self, 'max_jump_m', 0.15,
+                                  'jump between samples read as a new track while idle (m)',
+                                  lo=0.01, hi=5.0)
+        p['max_future_s'] = declare(self, 'max_future_s', 0.1,
+                                    'hand stamps further ahead of the clock are dropped (s)',
+                                    lo=0.0, hi=10.0)
+        p['max_age_s'] = declare(self, 'max_age_s', 0.5,
+                                 'hand stamps older than this are dropped (s)', lo=0.01, hi=60.0)
+        p['max_rate_hz'] = declare(self, 'max_rate_hz', 300.0,
+                                   'flood guard: hand messages per second accepted at most',
+                                   lo=1.0, hi=10000.0)
+        p['workspace_min_xyz'] = declare(self, 'workspace_min_xyz', [-1.5, -1.5, -1.5],
+                                         'hand positions outside this box are dropped (m)')
+        p['workspace_max_xyz'] = declare(self, 'workspace_max_xyz', [2.5, 1.5, 1.5],
+                                         'hand positions outside this box are dropped (m)')
+        p['frame_id'] = declare(self, 'frame_id', 'base_link',
+                                'expected hand frame (empty frame ids are accepted)')
+        p['phase_accel_noise'] = declare(self, 'phase_accel_noise', 1e-3,
+                                         'filter phase-acceleration noise (1/s^3)', lo=0.0, hi=10.0)
+        p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 1.0,
+                                               'scales the model\'s observation noise',
+                                               lo=1e-6, hi=1e6)
+        self.p = p
+        reject_changes(self, {'publish_rate_hz': positive, 'trajectory_dt': positive})
+        self.add_on_set_parameters_callback(self._on_params)
+        self.model = None
+        self.filter = None
+        self._config_error = ''
+        self._entities: list = []
+        self._active_lc = False
+        self.pub_traj = None
+        self._hand_stamp_msg = None
+        self.drops = ThrottledCounter(2.0)
+        self.hand_rate = RateMeter()
+        self.traj_rate = RateMeter()
+        self._build_times = collections.deque(maxlen=500)
+        self.accepted = 0
+        self.interactions = 0
+        self._reset_interaction_state()
+        if p['autostart']:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise StartupError(self._config_error or 'bip_node: configure failed')
+            if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+                raise StartupError('bip_node: activate failed')
+
+    # ------------------------------------------------------------------ params
+    def _on_params(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        for prm in params:
+            if prm.name in self.p and prm.name not in ('model_path', 'autostart'):
+                self.p[prm.name] = prm.value
+        if self._active_lc and any(prm.name == 'publish_rate_hz' for prm in params):
+            self._make_publish_timer()
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        from bip_ros.core.filter import BipFilter, FilterConfig
+        from bip_ros.core.model import BipModel, ModelError
+        path = Path(self.p['model_path']) if self.p['model_path'] else paths.default_model_path()
+        try:
+            model = BipModel.load(path)
+            model.check_compatible(controlled_names=list(self.muscles.names))
+            cfg = FilterConfig(phase_accel_noise=float(self.p['phase_accel_noise']),
+                               measurement_noise_scale=float(self.p['measurement_noise_scale']),
+                               max_rollout_samples=int(self.p['max_trajectory_points']))
+            if len(model.observed_idx) != 3:
+                raise ModelError(f'model observes {len(model.observed_idx)} DoFs, expected the '
+                                 'hand (3)')
+            filt = BipFilter(model, cfg)
+        except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
+            line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            self._config_error = line if line.startswith(str(path)) else f'{path}: {line}'
+            if not self.p['autostart']:     # with autostart main() prints the one line
+                self.get_logger().error(f'configure refused: {self._config_error}')
+            return TransitionCallbackReturn.FAILURE
+        self.model, self.filter = model, filt
+        self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
+        self.guard = RateGuard(float(self.p['max_rate_hz']), burst=30)
+        self.lo = np.asarray(self.p['workspace_min_xyz'], float)
+        self.hi = np.asarray(self.p['workspace_max_xyz'], float)
+        self.builder = TrajectoryBuilder(self.muscles.names)
+        self.pub_traj = self.create_lifecycle_publisher(JointTrajectory, '/bip/trajectory',
+                                                        COMMAND_QOS)
+        self.pub_phase = self.create_lifecycle_publisher(Float64MultiArray, '/bip/phase',
+                                                         RELIABLE_QOS)
+        self.pub_active = self.create_lifecycle_publisher(Bool, '/bip/active', LATCHED_QOS)
+        self.sub_hand = self.create_subscription(PointStamped, '/human/right_hand', self._on_hand,
+                                                 SENSOR_QOS)
+        self.sub_tracking = self.create_subscription(Bool, '/human/tracking', self._on_tracking,
+                                                     LATCHED_QOS)
+        self.srv_start = self.create_service(Trigger, '~/start', self._srv_start)
+        self.srv_reset = self.create_service(Trigger, '~/reset', self._srv_reset)
+        self.supervise_timer = self.create_timer(0.05, self._supervise)
+        self.pub_timer = None
+        self.diag = Diagnostics(self)
+        self.diag.add('input', self._diag_input)
+        self.diag.add('filter', self._diag_filter)
+        self.get_logger().info(
+            f'model {path.name}: {model.n_demos} demos, {len(model.controlled_idx)} muscles; '
+            f'trajectory every {1.0 / self.p["publish_rate_hz"]:.3g} s'
+            f'{" and per observation" if self.p["publish_on_observation"] else ""}, '
+            f'dt {self.p["trajectory_dt"]} s, <= {self.p["max_trajectory_points"]} points')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _destroy_entities(self) -> None:
+        if getattr(self, 'pub_traj', None) is None:
+            return
+        for pub in (self.pub_traj, self.pub_phase, self.pub_active):
+            self.destroy_lifecycle_publisher(pub)
+        self.destroy_subscription(self.sub_hand)
+        self.destroy_subscription(self.sub_tracking)
+        self.destroy_service(self.srv_start)
+        self.destroy_service(self.srv_reset)
+        self.destroy_timer(self.supervise_timer)
+        if self.pub_timer is not None:
+            self.destroy_timer(self.pub_timer)
+            self.pub_timer = None
+        self.diag.destroy()
+        self.pub_traj = None
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self._destroy_entities()
+        self.model = self.filter = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self._destroy_entities()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        ret = super().on_activate(state)
+        self._active_lc = True
+        self._make_publish_timer()
+        self._reset_interaction_state()
+        self._publish_active(False, force=True)
+        return ret
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self._end('deactivated')
+        self._active_lc = False
+        if self.pub_timer is not None:
+            self.destroy_timer(self.pub_timer)
+            self.pub_timer = None
+        return super().on_deactivate(state)
+
+    def _make_publish_timer(self) -> None:
+        if self.pub_timer is not None:
+            self.destroy_timer(self.pub_timer)
+        self.pub_timer = self.create_timer(1.0 / float(self.p['publish_rate_hz']),
+                                           self._on_publish_timer)
+
+    # ------------------------------------------------------------------ interaction state
+    def _reset_interaction_state(self) -> None:
+        self.active = False
+        self._active_published = None
+        self.initial = None
+        self.prev_y = None
+        self.last_stamp = None          # stamp of the last accepted observation
+        self.last_rx = None             # node clock when it arrived
+        self.tracking = True
+        self.anchor = None
+        self.still_since = None
+        self.buffer: collections.deque = collections.deque()
+        self.fresh = False              # an observation since the last trajectory
+
+    def _publish_active(self, value: bool, force: bool = False) -> None:
+        if force or self._active_published != value:
+            self._active_published = value
+            if self.pub_traj is not None:
+                self.pub_active.publish(Bool(data=bool(value)))
+
+    def _start(self, why: str) -> None:
+        if self.active:
+            return
+        self.filter.reset()
+        self.active = True
+        self.interactions += 1
+        items = list(self.buffer)
+        prev = None
+        for stamp, y in items:
+            dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
+            self.filter.assimilate(y, min(max(dt, 0.0), 0.5))
+            prev = stamp
+        self.buffer.clear()
+        self.anchor, self.still_since = None, None
+        self._publish_active(True)
+        self.get_logger().info(f'interaction {self.interactions} started ({why}; '
+                               f'{len(items)} earlier samples)')
+        if items:
+            self._publish_phase()
+
+    def _end(self, why: str) -> None:
+        if not self.active:
+            return
+        self.active = False
+        self._publish_active(False)
+        self.initial = None
+        self.buffer.clear()
+        self.get_logger().info(f'interaction {self.interactions} ended ({why}) at phase '
+                               f'{self.filter.phase:.3f}')
+
+    # ------------------------------------------------------------------ inputs
+    def _drop(self, reason: str, text: str, now: float) -> None:
+        if self.drops.count(reason, now):
+            n = self.drops.suppressed(reason)
+            self.get_logger().warning(f'hand dropped ({reason}): {text} [{n} since last report]')
+            self.drops.logged(reason)
+
+    def _on_hand(self, msg: PointStamped) -> None:
+        if not self._active_lc:
+            return
+        now = now_sec(self)
+        if not self.guard.allow(now):
+            self._drop('flood', f'more than {self.p["max_rate_hz"]} msg/s', now)
+            return
+        frame = msg.header.frame_id
+        if frame and self.p['frame_id'] and frame != self.p['frame_id']:
+            self._drop('frame', f'frame {frame!r}, expected {self.p["frame_id"]!r}', now)
+            return
+        try:
+            y = check_vector((msg.point.x, msg.point.y, msg.point.z), 3, 'hand', self.lo, self.hi)
+            stamp = self.stamps.check(stamp_to_sec(msg.header.stamp), now)
+        except ValidationError as exc:
+            self._drop(exc.reason, str(exc), now)
+            return
+        self.accepted += 1
+        self.hand_rate.tick()
+        dt = stamp - self.last_stamp if self.last_stamp is not None else None
+        self.last_stamp, self.last_rx = stamp, now
+        self._hand_stamp_msg = msg.header.stamp
+        if not self.tracking:
+            return
+        if self.active:
+            self.filter.assimilate(y, min(max(dt if dt is not None else 0.0, 0.0), 0.5))
+            self._publish_phase()
+            self.fresh = True
+            self._check_end(stamp, y)
+            if self.active and self.p['publish_on_observation']:
+                self._publish_trajectory()
+        else:
+            self._idle_observation(stamp, y)
+        self.prev_y = y
+
+    def _idle_observation(self, stamp: float, y: np.ndarray) -> None:
+        if self.prev_y is not None and np.linalg.norm(y - self.prev_y) > self.p['max_jump_m']:
+            self.initial = None            # a new track (person re-acquired / reset)
+            self.buffer.clear()
+        if self.initial is None:
+            self.initial = y.copy()
+        self.buffer.append((stamp, y))
+        while self.buffer and stamp - self.buffer[0][0] > self.p['pre_start_s']:
+            self.buffer.popleft()
+        if np.linalg.norm(y - self.initial) > self.p['start_threshold_m']:
+            self._start(f'hand moved {np.linalg.norm(y - self.initial):.3f} m')
+
+    def _check_end(self, stamp: float, y: np.ndarray) -> None:
+        if self.anchor is None or np.linalg.norm(y - self.anchor) > self.p['still_radius_m']:
+            self.anchor, self.still_since = y.copy(), stamp
+            return
+        if (self.filter.phase >= self.p['end_phase']
+                and stamp - self.still_since >= self.p['end_still_s']):
+            self._end(f'phase {self.filter.phase:.3f}, hand still for '
+                      f'{stamp - self.still_since:.1f} s')
+
+    def _on_tracking(self, msg: Bool) -> None:
+        was = self.tracking
+        self.tracking = bool(msg.data)
+        if was and not self.tracking:
+            self._end('tracking lost (/human/tracking)')
+        if not was and self.tracking:
+            self.initial, self.prev_y = None, None
+            self.buffer.clear()
+
+    def _supervise(self) -> None:
+        if not self._active_lc or not self.active:
+            return
+        now = now_sec(self)
+        if self.last_rx is None or now - self.last_rx > self.p['tracking_timeout_s']:
+            self._end(f'tracking lost (no valid hand for {self.p["tracking_timeout_s"]} s)')
+
+    # ------------------------------------------------------------------ outputs
+    def _publish_phase(self) -> None:
+        f = self.filter
+        self.pub_phase.publish(phase_message((f.phase, f.phase_velocity, f.phase_std,
+                                              f.phase_velocity_std)))
+
+    def _on_publish_timer(self) -> None:
+        if self.active and self.fresh and not self.p['publish_on_observation']:
+            self._publish_trajectory()
+
+    def build_trajectory(self, stamp) -> JointTrajectory:
+        """The rollout from the current phase to 1 as a JointTrajectory stamped ``stamp``."""
+        r = self.filter.rollout(time_step=float(self.p['trajectory_dt']),
+                                lookahead_s=float(self.p['lookahead_s']))
+        n = min(len(r.times), int(self.p['max_trajectory_points']))
+        pos = np.clip(r.controlled[:n], self.muscles.min_pa, self.muscles.max_pa)
+        return self.builder.build(r.times[:n], pos, stamp)
+
+    def _publish_trajectory(self) -> None:
+        t0 = time.perf_counter()
+        # stamped with the last observation's stamp: the rollout's times count from it
+        msg = self.build_trajectory(self._hand_stamp_msg)
+        self.pub_traj.publish(msg)
+        self._build_times.append((time.perf_counter() - t0) * 1e3)
+        self.traj_rate.tick()
+        self.fresh = False
+
+    # ------------------------------------------------------------------ services
+    def _srv_start(self, req, resp):
+        if not self._active_lc:
+            resp.success, resp.message = False, 'bip_node is not active'
+        elif self.active:
+            resp.success, resp.message = False, 'an interaction is running already'
+        else:
+            self._start('/bip_node/start')
+            resp.success, resp.message = True, f'interaction {self.interactions} started'
+        return resp
+
+    def _srv_reset(self, req, resp):
+        self._end('reset')
+        if self.filter is not None:
+            self.filter.reset()
+        self.initial, self.prev_y = None, None
+        self.buffer.clear()
+        resp.success, resp.message = True, 'reset; waiting for the next interaction'
+        return resp
+
+    # ------------------------------------------------------------------ diagnostics
+    def _diag_input(self):
+        level = Diagnostics.OK if self.drops.total == 0 else Diagnostics.WARN
+        return level, f'{self.accepted} accepted, drops: {self.drops.summary()}', {
+            'accepted': self.accepted, 'dropped': self.drops.total,
+            'hand_rate_hz': self.hand_rate.rate(), **{f'dropped_{k}': v for k, v in
+                                                      self.drops.counts.items()}}
+
+    def _diag_filter(self):
+        f = self.filter
+        b = np.array(self._build_times) if self._build_times else np.zeros(1)
+        return Diagnostics.OK, 'active' if self.active else 'idle', {
+            'active': self.active, 'interactions': self.interactions,
+            'phase': f.phase, 'phase_velocity': f.phase_velocity,
+            'trajectory_rate_hz': self.traj_rate.rate(),
+            'trajectory_ms_p50': float(np.percentile(b, 50)),
+            'trajectory_ms_p99': float(np.percentile(b, 99))}
+
+    def close(self) -> None:
+        """Called by run() at exit."""
+        if getattr(self, 'pub_traj', None) is not None:
+            if self.context.ok():
+                try:
+                    self._publish_active(False)
+                except Exception:  # noqa: BLE001 - shutting down anyway
+                    pass
+            self._destroy_entities()
+
+
+def main(args=None) -> int:
+    return run(BipNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,436 @@
+"""pam_driver: 500 Hz per-muscle PID pressure control behind the safety layer.
+
+Every tick of a dedicated deadline thread (:class:`bip_ros.control.loop.DeadlineLoop`):
+
+1. read the measured pressures (backend ``sim``: the latest valid ``/pam/sensor``; ``internal``
+   / ``hardware``: ``ValveIO.read_pressures()``);
+2. ``SafetySupervisor.target(reference, now)``: the latest valid ``/pam/reference`` through
+   ``PressureLimiter`` (per-muscle [min, max] and rate limit), or the bounded ramp to the
+   safe (rest) pressure when the reference or the measurements are stale or the e-stop is
+   latched;
+3. PID on the measured time step (feed-forward only while the measurements are stale);
+4. ``clamp_valve`` to ``[out_min, min(out_max, max_pa + valve_headroom_pa)]`` per muscle;
+5. write: ``/pam/valve_command`` (``sim``) or ``ValveIO.write_valves`` (``internal``/``hardware``).
+
+``/pam/state`` (measured Pa) is published at ``state_rate_hz``. Services ``~/estop`` latches the
+e-stop, ``~/reset_estop`` releases it (refused with the list of faults while any persists).
+``close()`` (on shutdown) latches the e-stop, lets the loop ramp to safe (at most
+``shutdown_timeout_s``), stops the loop (no valve command after that), then ``vent()`` and
+``close()`` on the ValveIO. See docs/SAFETY.md and docs/VALVE_IO.md.
+"""
+from __future__ import annotations
+
+import importlib
+import threading
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from bip_ros.control.limits import PressureLimiter, clamp_valve
+from bip_ros.control.loop import DeadlineLoop
+from bip_ros.control.pid import PidController, PidGains
+from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
+from bip_ros.control.valve_io import LoopbackValveIO, ValveIO, ValveIOError
+from bip_ros.control.watchdog import SafetyState, SafetySupervisor
+from bip_ros.params import ConfigError
+from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
+from bip_ros.ros.declare import choice, declare, declare_muscles, finite_at_least, reject_changes
+from bip_ros.ros.diagnostics import Diagnostics
+from bip_ros.ros.inputs import DropLog, joint_values
+from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.runtime import StartupError, require, run
+from bip_ros.sim.plant import PlantParams
+
+BACKENDS = ('sim', 'internal', 'hardware')
+
+
+def _load_valve_io(spec: str, names) -> ValveIO:
+    """Instantiate ``package.module:ClassName`` (a ValveIO subclass) with the muscle names."""
+    if ':' not in spec:
+        raise StartupError(f"parameter 'valve_io_class': expected 'package.module:Class', "
+                           f'got {spec!r}')
+    mod_name, cls_name = spec.split(':', 1)
+    try:
+        cls = getattr(importlib.import_module(mod_name), cls_name)
+    except (ImportError, AttributeError) as exc:
+        raise StartupError(f"parameter 'valve_io_class': cannot load {spec!r} ({exc})") from None
+    if not (isinstance(cls, type) and issubclass(cls, ValveIO)):
+        raise StartupError(f"parameter 'valve_io_class': {spec!r} is not a ValveIO subclass")
+    try:
+        return cls(names)
+    except Exception as exc:  # noqa: BLE001 - any device failure at start-up is fatal
+        raise StartupError(f'valve_io {spec!r} failed to open: {exc}') from None
+
+
+class PamDriver(Node):
+    def __init__(self, valve_io: ValveIO | None = None, **kwargs) -> None:
+        super().__init__('pam_driver', **kwargs)
+        self.muscles = m = declare_muscles(self)
+        try:
+            gains = PidGains.load()
+        except (ConfigError, FileNotFoundError) as exc:
+            raise StartupError(f'PID gains: {exc}') from None
+        p = {}
+        p['backend'] = declare(self, 'backend', 'sim',
+                               'sim: /pam/valve_command + /pam/sensor to sim_plant; internal: '
+                               'in-process simulated plant (LoopbackValveIO); hardware: '
+                               'valve_io_class', read_only=True)
+        require(p['backend'] in BACKENDS,
+                f"parameter 'backend': must be one of {', '.join(BACKENDS)}, got {p['backend']!r}")
+        p['valve_io_class'] = declare(self, 'valve_io_class', '',
+                                      "hardware backend: 'package.module:Class' (a ValveIO)",
+                                      read_only=True)
+        p['rate_hz'] = declare(self, 'rate_hz', float(gains.rate_hz), 'Control loop rate, Hz',
+                               read_only=True, lo=10.0, hi=5000.0)
+        for name, desc in (('kp', 'proportional gain (valve Pa per Pa of error)'),
+                           ('ki', 'integral gain, 1/s'), ('kd', 'derivative gain on the '
+                                                          'measurement, s')):
+            p[name] = declare(self, name, float(np.max(getattr(gains, name))), desc,
+                              lo=0.0, hi=1e6)
+        for name, desc in (('out_min', 'lowest valve command, Pa'),
+                           ('out_max', 'highest valve command, Pa'),
+                           ('i_limit', 'integral term bound, Pa'),
+                           ('kff', 'reference feed-forward (1 for a pressure valve)')):
+            p[name] = declare(self, name, float(np.max(getattr(gains, name))), desc,
+                              read_only=True)
+        p['valve_headroom_pa'] = declare(
+            self, 'valve_headroom_pa', 30000.0, 'valve command may exceed max_pressure_pa by '
+            'this much (PID authority near the limit), Pa', read_only=True, lo=0.0, hi=1e6)
+        p['state_rate_hz'] = declare(self, 'state_rate_hz', 100.0, '/pam/state rate, Hz',
+                                     read_only=True, lo=1.0, hi=1000.0)
+        p['reference_timeout_s'] = declare(self, 'reference_timeout_s', 0.3,
+                                           'reference stale after, s', lo=0.01, hi=10.0)
+        p['state_timeout_s'] = declare(self, 'state_timeout_s', 0.05,
+                                       'measured pressures stale after, s', lo=0.005, hi=10.0)
+        p['ramp_time_s'] = declare(self, 'ramp_time_s', 1.0, 'ramp to safe pressure, s',
+                                   lo=0.01, hi=60.0)
+        p['recover_hold_s'] = declare(self, 'recover_hold_s', 0.5,
+                                      'fault-free time before following again, s', lo=0.0,
+                                      hi=60.0)
+        p['overpressure_margin_pa'] = declare(
+            self, 'overpressure_margin_pa', 60000.0, 'measured > max_pressure_pa + this '
+            'latches the e-stop, Pa', read_only=True, lo=0.0, hi=1e6)
+        p['sensor_min_pa'] = declare(self, 'sensor_min_pa', -50000.0,
+                                     'measurements below are invalid (dropped), Pa',
+                                     read_only=True)
+        p['sensor_max_pa'] = declare(self, 'sensor_max_pa', 1.0e6,
+                                     'measurements above are invalid (dropped), Pa',
+                                     read_only=True)
+        p['max_late_periods'] = declare(self, 'max_late_periods', 5.0,
+                                        'resync the loop when later than this, periods',
+                                        read_only=True, lo=1.0, hi=1000.0)
+        p['reference_max_rate_hz'] = declare(self, 'reference_max_rate_hz', 30.0,
+                                             'flood guard on /pam/reference, Hz',
+                                             read_only=True, lo=0.1, hi=10000.0)
+        p['sensor_max_rate_hz'] = declare(self, 'sensor_max_rate_hz', 1500.0,
+                                          'flood guard on /pam/sensor, Hz', read_only=True,
+                                          lo=1.0, hi=100000.0)
+        p['max_future_s'] = declare(self, 'max_future_s', 0.05,
+                                    'accept stamps at most this far ahead, s', read_only=True,
+                                    lo=0.0, hi=10.0)
+        p['reference_max_age_s'] = declare(self, 'reference_max_age_s', 0.5,
+                                           'drop references older than, s', read_only=True,
+                                           lo=0.001, hi=100.0)
+        p['sensor_max_age_s'] = declare(self, 'sensor_max_age_s', 0.1,
+                                        'drop /pam/sensor older than, s', read_only=True,
+                                        lo=0.001, hi=100.0)
+        p['shutdown_timeout_s'] = declare(self, 'shutdown_timeout_s', 2.0,
+                                          'longest ramp to safe on shutdown, s', read_only=True,
+                                          lo=0.0, hi=60.0)
+        p['publish_valve_command'] = declare(
+            self, 'publish_valve_command', p['backend'] == 'sim',
+            'publish /pam/valve_command (always on for backend sim)', read_only=True)
+        p['internal_seed'] = declare(self, 'internal_seed', 0, 'seed of the internal plant',
+                                     read_only=True)
+        p['diagnostics_period_s'] = declare(self, 'diagnostics_period_s', 1.0,
+                                            '/diagnostics period, s', read_only=True, lo=0.05,
+                                            hi=60.0)
+        self.p = p
+        for lo_name, hi_name in (('out_min', 'out_max'), ('sensor_min_pa', 'sensor_max_pa')):
+            require(p[lo_name] < p[hi_name], f"parameters '{lo_name}' < '{hi_name}' required "
+                    f'(got {p[lo_name]} and {p[hi_name]})')
+        require(np.all(m.min_pa >= p['out_min']), "parameter 'out_min' must be <= every "
+                'min_pressure_pa')
+        require(p['i_limit'] >= 0, "parameter 'i_limit' must be >= 0")
+
+        # ---- safety chain and controller
+        try:
+            self.limiter = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s, m.rest_pa,
+                                           max_dt_s=max(0.05, 2.0 / p['rate_hz']))
+            self.supervisor = SafetySupervisor(
+                self.limiter, p['reference_timeout_s'], p['state_timeout_s'], p['ramp_time_s'],
+                p['recover_hold_s'], overpressure_pa=m.max_pa + p['overpressure_margin_pa'])
+            self.pid = PidController(p['kp'], p['ki'], p['kd'], p['out_min'], p['out_max'],
+                                     p['i_limit'], kff=p['kff'], n=m.n)
+        except ValueError as exc:
+            raise StartupError(f'pam_driver: {exc}') from None
+        self.valve_lo = np.full(m.n, p['out_min'])
+        self.valve_hi = np.minimum(p['out_max'], m.max_pa + p['valve_headroom_pa'])
+        self.backend = p['backend']
+        if self.backend == 'hardware' and valve_io is None:
+            require(bool(p['valve_io_class']), "backend 'hardware' needs parameter "
+                    "'valve_io_class' ('package.module:Class')")
+            valve_io = _load_valve_io(p['valve_io_class'], m.names)
+        elif self.backend == 'internal' and valve_io is None:
+            try:
+                valve_io = LoopbackValveIO(m.names, PlantParams.load(), p0=m.rest_pa,
+                                           safe_pa=m.rest_pa, seed=int(p['internal_seed']))
+            except (ConfigError, FileNotFoundError) as exc:
+                raise StartupError(f'internal plant: {exc}') from None
+        self.valve_io = valve_io if self.backend != 'sim' else None
+
+        # ---- shared state (callbacks <-> loop thread), guarded by _lock
+        self._lock = threading.Lock()
+        self._ref: np.ndarray | None = None
+        self._meas: np.ndarray | None = None
+        self._meas_new = False
+        self._meas_stamp: float | None = None
+        self._initialised = False
+        self._closed = False
+        self.drops = DropLog(self)
+        self._ref_guard = RateGuard(p['reference_max_rate_hz'], burst=5)
+        self._sensor_guard = RateGuard(p['sensor_max_rate_hz'], burst=50)
+        self._ref_stamps = StampChecker(p['max_future_s'], p['reference_max_age_s'])
+        self._sensor_stamps = StampChecker(p['max_future_s'], p['sensor_max_age_s'])
+        self.last_valve_command: np.ndarray | None = None
+        self.last_target: np.ndarray | None = None
+        self.valve_commands_sent = 0
+        self.tick_hook = None     # tests: fn(now, target, cmd, state) from the loop thread
+        self._state_period = 1.0 / p['state_rate_hz']
+        self._next_state_t = 0.0
+
+        # ---- ROS interfaces
+        self.state_pub = self.create_publisher(JointState, '/pam/state', SENSOR_QOS)
+        self.valve_pub = (self.create_publisher(JointState, '/pam/valve_command', SENSOR_QOS)
+                          if (self.backend == 'sim' or p['publish_valve_command']) else None)
+        self.create_subscription(JointState, '/pam/reference', self._on_reference, RELIABLE_QOS)
+        if self.backend == 'sim':
+            self.create_subscription(JointState, '/pam/sensor', self._on_sensor, SENSOR_QOS)
+        self.create_service(Trigger, '~/estop', self._on_estop)
+        self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
+        reject_changes(self, {
+            'kp': finite_at_least(0.0), 'ki': finite_at_least(0.0), 'kd': finite_at_least(0.0),
+            'reference_timeout_s': finite_at_least(0.01), 'state_timeout_s':
+            finite_at_least(0.005), 'ramp_time_s': finite_at_least(0.01),
+            'recover_hold_s': finite_at_least(0.0), 'backend': choice(BACKENDS)})
+        if hasattr(self, 'add_post_set_parameters_callback'):
+            self.add_post_set_parameters_callback(self._apply_params)
+        self.diagnostics = Diagnostics(self, p['diagnostics_period_s'])
+        self.diagnostics.add('control loop', self._diag_loop)
+        self.diagnostics.add('safety', self._diag_safety)
+        self.diagnostics.add('inputs', self._diag_inputs)
+
+        self.loop = DeadlineLoop(1.0 / p['rate_hz'], self._tick,
+                                 max_late_periods=p['max_late_periods'], name='pam_driver-500Hz',
+                                 on_error=self._on_loop_error)
+        self.loop.start()
+        self.get_logger().info(
+            f'pam_driver: backend {self.backend}, {m.n} muscles, {p["rate_hz"]:g} Hz; time to '
+            f'safe <= {self.time_to_safe_bound_s():.3f} s after the last reference')
+
+    # ------------------------------------------------------------------ parameters
+    def _apply_params(self, params) -> None:
+        with self._lock:
+            for prm in params:
+                if prm.name in ('kp', 'ki', 'kd'):
+                    getattr(self.pid, prm.name)[:] = float(prm.value)
+                elif prm.name == 'reference_timeout_s':
+                    self.supervisor.reference.timeout_s = float(prm.value)
+                elif prm.name == 'state_timeout_s':
+                    self.supervisor.measured.timeout_s = float(prm.value)
+                elif prm.name == 'ramp_time_s':
+                    self.supervisor.ramp_time_s = float(prm.value)
+                elif prm.name == 'recover_hold_s':
+                    self.supervisor.recover_hold_s = float(prm.value)
+
+    def time_to_safe_bound_s(self) -> float:
+        """Upper bound from the last valid reference to the safe command (s), docs/SAFETY.md."""
+        tick = 1.0 / self.p['rate_hz']
+        return (self.supervisor.reference.timeout_s + 2 * tick
+                + self.supervisor.time_to_safe_bound_s())
+
+    # ------------------------------------------------------------------ inputs
+    def _on_reference(self, msg: JointState) -> None:
+        now = time.monotonic()
+        topic = '/pam/reference'
+        if not self._ref_guard.allow(now):
+            self.drops.drop(topic, 'flood', 'above reference_max_rate_hz', now)
+            return
+        try:
+            vals = joint_values(msg.name, msg.position, self.muscles, topic,
+                                lo=self.muscles.min_pa, hi=self.muscles.max_pa)
+            self._ref_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        except ValidationError as exc:
+            self.drops.drop(topic, exc.reason, str(exc), now)
+            return
+        with self._lock:
+            self._ref = vals
+            self.supervisor.feed_reference(now)
+
+    def _on_sensor(self, msg: JointState) -> None:
+        now = time.monotonic()
+        topic = '/pam/sensor'
+        if not self._sensor_guard.allow(now):
+            self.drops.drop(topic, 'flood', 'above sensor_max_rate_hz', now)
+            return
+        try:
+            vals = joint_values(msg.name, msg.position, self.muscles, topic,
+                                lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
+            self._sensor_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        except ValidationError as exc:
+            self.drops.drop(topic, exc.reason, str(exc), now)
+            return
+        self._accept_measurement(now, vals)
+
+    def _accept_measurement(self, now: float, vals: np.ndarray) -> None:
+        with self._lock:
+            self._meas = vals
+            self._meas_new = True
+            self.supervisor.feed_state(now, vals)
+
+    def _read_device(self, now: float) -> None:
+        try:
+            stamp, pa = self.valve_io.read_pressures()
+        except ValveIOError as exc:
+            self.drops.drop('valve_io', 'device', str(exc), now)
+            return
+        if stamp == self._meas_stamp:
+            return
+        self._meas_stamp = stamp
+        try:
+            vals = check_vector(pa, self.muscles.n, 'valve_io pressures',
+                                lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
+        except ValidationError as exc:
+            self.drops.drop('valve_io', exc.reason, str(exc), now)
+            return
+        self._accept_measurement(now, vals)
+
+    # ------------------------------------------------------------------ services
+    def _on_estop(self, request, response):
+        with self._lock:
+            self.supervisor.trigger_estop('estop service')
+        self.get_logger().warning('e-stop latched (service)')
+        response.success = True
+        response.message = 'e-stop latched; ramping to safe pressure'
+        return response
+
+    def _on_reset_estop(self, request, response):
+        with self._lock:
+            ok, text = self.supervisor.reset_estop(time.monotonic())
+        if ok:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
+        response.success = bool(ok)
+        response.message = text
+        return response
+
+    # ------------------------------------------------------------------ the 500 Hz tick
+    def _on_loop_error(self, exc: BaseException) -> None:
+        self.drops.drop('loop', 'exception', f'{type(exc).__name__}: {exc}', time.monotonic())
+
+    def _tick(self, now: float, dt: float) -> None:
+        if self.valve_io is not None:
+            self._read_device(now)
+        with self._lock:
+            meas = self._meas
+            if meas is None:
+                return          # nothing measured yet: send nothing
+            if not self._initialised:
+                self.limiter.reset(np.clip(meas, self.muscles.min_pa, self.muscles.max_pa))
+                self.pid.reset(command=self.limiter.output)
+                self._initialised = True
+            target, state = self.supervisor.target(self._ref, now)
+            fresh = not self.supervisor.measured.stale(now)
+            meas_new, self._meas_new = self._meas_new, False
+            if fresh:
+                cmd = self.pid.step(target, meas, dt)
+            else:
+                cmd = target            # measurements stale: feed-forward to the safe ramp
+                self.pid.reset(command=target)
+        cmd = clamp_valve(cmd, self.valve_lo, self.valve_hi)
+        if self._closed:
+            return
+        if self.valve_io is not None:
+            try:
+                self.valve_io.write_valves(cmd)
+            except ValveIOError as exc:
+                self.drops.drop('valve_io', 'device', str(exc), now)
+        if self.valve_pub is not None:
+            self._publish(self.valve_pub, cmd)
+        self.valve_commands_sent += 1
+        self.last_valve_command = cmd
+        self.last_target = target
+        if meas_new and now >= self._next_state_t:
+            self._next_state_t += self._state_period
+            if self._next_state_t < now:      # fell behind (stall): restart the schedule
+                self._next_state_t = now
+            self._publish(self.state_pub, meas)
+        hook = self.tick_hook
+        if hook is not None:
+            hook(now, target, cmd, state)
+
+    def _publish(self, pub, values) -> None:
+        try:
+            pub.publish(joint_state(self.muscles.names, values,
+                                           self.get_clock().now().to_msg()))
+        except Exception as exc:  # noqa: BLE001 - context shut down under us
+            self.drops.drop('publish', 'error', str(exc), time.monotonic())
+
+    # ------------------------------------------------------------------ diagnostics
+    def _diag_loop(self):
+        s = self.loop.stats.summary()
+        level = Diagnostics.OK
+        if s['rate_hz'] < 0.9 * self.p['rate_hz'] or s['errors']:
+            level = Diagnostics.WARN
+        return level, f'{s["rate_hz"]:.1f} Hz', {**s, 'valve_commands_sent':
+                                                  self.valve_commands_sent}
+
+    def _diag_safety(self):
+        now = time.monotonic()
+        with self._lock:
+            state = self.supervisor.state
+            faults = self.supervisor.faults(now)
+            c = self.limiter.counters
+            vals = {'state': state.value, 'faults': '; '.join(faults) or 'none',
+                    'clamp_hits': c.clamp_hits, 'rate_hits': c.rate_hits,
+                    'nonfinite_hits': c.nonfinite_hits, 'shape_hits': c.shape_hits,
+                    'dt_hits': c.dt_hits, 'time_to_safe_bound_s': self.time_to_safe_bound_s()}
+        level = {SafetyState.OK: Diagnostics.OK, SafetyState.ESTOP: Diagnostics.ERROR}.get(
+            state, Diagnostics.WARN)
+        return level, state.value, vals
+
+    def _diag_inputs(self):
+        vals = self.drops.values()
+        return (Diagnostics.WARN if vals['drops total'] else Diagnostics.OK,
+                f'{vals["drops total"]} dropped', vals)
+
+    # ------------------------------------------------------------------ shutdown
+    def close(self) -> None:
+        """Ramp to safe (bounded), stop the loop and valve commands, vent, close the device."""
+        if self._closed:
+            return
+        with self._lock:
+            self.supervisor.trigger_estop('shutdown')
+        deadline = time.monotonic() + self.p['shutdown_timeout_s']
+        while (self.loop.running and self._initialised and time.monotonic() < deadline
+               and not np.allclose(self.limiter.output, self.limiter.safe_pa, atol=1.0)):
+            time.sleep(0.01)
+        self.loop.stop()
+        self._closed = True
+        if self.valve_io is not None:
+            try:
+                self.valve_io.vent()
+            finally:
+                self.valve_io.close()
+
+
+def main(args=None) -> int:
+    return run(PamDriver, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,244 @@
+"""smoother: /bip/trajectory -> smooth, rate-limited /pam/reference at 10 Hz.
+
+Keeps the latest valid ``/bip/trajectory`` (muscle names, Pa, ``time_from_start`` relative to
+``header.stamp``); every tick (``rate_hz``, an rclpy timer) it evaluates the trajectory at the
+current time (linear interpolation by time, held at the first/last point outside), runs
+:class:`bip_ros.core.smoother.AlphaBetaSmoother`, then a :class:`PressureLimiter` (rate limit
+``max_rate_fraction`` x the muscle's ``max_rate_pa_per_s`` and the muscle's [min, max]) and
+publishes ``/pam/reference``.
+
+It glides back to the rest pressures (same smoother and rate limit, target = rest) while
+``/bip/active`` is False or unknown, ``/human/tracking`` is False (or unknown when
+``require_tracking``), or the trajectory is stale (no new one for ``trajectory_timeout_s``).
+It starts at rest. Rejected trajectories (wrong/missing/duplicate names, point lengths,
+NaN/inf, times not increasing, bad stamps, far out of range, floods) are dropped and counted.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from trajectory_msgs.msg import JointTrajectory
+
+from bip_ros.control.limits import PressureLimiter
+from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_names
+from bip_ros.core.smoother import AlphaBetaSmoother
+from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec, trajectory_arrays
+from bip_ros.ros.declare import declare, declare_muscles, finite_at_least, reject_changes
+from bip_ros.ros.diagnostics import Diagnostics, RateMeter
+from bip_ros.ros.inputs import DropLog
+from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS
+from bip_ros.ros.runtime import StartupError, run
+
+
+def evaluate(times: np.ndarray, positions: np.ndarray, t: float) -> np.ndarray:
+    """Positions (D,) at ``t`` by linear interpolation, held at the ends."""
+    if t <= times[0]:
+        return positions[0].copy()
+    if t >= times[-1]:
+        return positions[-1].copy()
+    k = int(np.searchsorted(times, t, side='right'))
+    w = (t - times[k - 1]) / (times[k] - times[k - 1])
+    return (1.0 - w) * positions[k - 1] + w * positions[k]
+
+
+def _check_alpha_beta(alpha: float, beta: float) -> str | None:
+    try:
+        AlphaBetaSmoother(alpha, beta)
+    except (ValueError, TypeError) as exc:
+        return str(exc)
+    return None
+
+
+class Smoother(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('smoother', **kwargs)
+        self.muscles = m = declare_muscles(self)
+        self.rate_hz = declare(self, 'rate_hz', 10.0, '/pam/reference rate, Hz', read_only=True,
+                               lo=0.5, hi=1000.0)
+        self.alpha = declare(self, 'alpha', 0.5, 'alpha-beta smoother alpha, (0, 1]',
+                             lo=1e-6, hi=1.0)
+        self.beta = declare(self, 'beta', 0.1, 'alpha-beta smoother beta, [0, 4 - 2 alpha)',
+                            lo=0.0, hi=4.0)
+        reason = _check_alpha_beta(self.alpha, self.beta)
+        if reason:
+            raise StartupError(f"parameters 'alpha'/'beta': {reason}")
+        self.max_rate_fraction = declare(
+            self, 'max_rate_fraction', 0.5, 'rate limit as a fraction of max_rate_pa_per_s '
+            '(< 1 keeps the driver\'s limiter idle)', read_only=True, lo=1e-3, hi=1.0)
+        self.trajectory_timeout_s = declare(self, 'trajectory_timeout_s', 1.0,
+                                            'no new trajectory for this long: glide to rest, s',
+                                            lo=0.01, hi=60.0)
+        self.require_tracking = declare(self, 'require_tracking', True,
+                                        'glide to rest until /human/tracking is True')
+        max_future = declare(self, 'max_future_s', 0.2, 'accept stamps this far ahead, s',
+                             read_only=True, lo=0.0, hi=10.0)
+        max_age = declare(self, 'trajectory_max_age_s', 1.0, 'drop trajectories older than, s',
+                          read_only=True, lo=0.01, hi=100.0)
+        self.range_tol = declare(self, 'range_tolerance_pa', 50000.0,
+                                 'drop trajectories this far outside [min, max] (closer ones '
+                                 'are clamped), Pa', read_only=True, lo=0.0, hi=1e7)
+        max_rate = declare(self, 'trajectory_max_rate_hz', 60.0,
+                           'flood guard on /bip/trajectory, Hz', read_only=True, lo=0.1, hi=1e4)
+        self.max_points = declare(self, 'max_points', 10000, 'drop longer trajectories',
+                                  read_only=True, lo=1, hi=1000000)
+        period = declare(self, 'diagnostics_period_s', 1.0, '/diagnostics period, s',
+                         read_only=True, lo=0.05, hi=60.0)
+        reject_changes(self, {
+            'alpha': lambda v: _check_alpha_beta(v, self.beta),
+            'beta': lambda v: _check_alpha_beta(self.alpha, v),
+            'trajectory_timeout_s': finite_at_least(0.01)})
+        if hasattr(self, 'add_post_set_parameters_callback'):
+            self.add_post_set_parameters_callback(self._apply_params)
+
+        self.limiter = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s * self.max_rate_fraction,
+                                       m.rest_pa, max_dt_s=max(0.05, 3.0 / self.rate_hz))
+        self.ab = AlphaBetaSmoother(self.alpha, self.beta)
+        self.ab.reset(m.rest_pa)
+        self.drops = DropLog(self)
+        self._guard = RateGuard(max_rate, burst=5)
+        self._stamps = StampChecker(max_future, max_age)
+        self._traj: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, times, pos
+        self._traj_rx: float | None = None
+        self.active: bool | None = None
+        self.tracking: bool | None = None
+        self.mode = 'rest: not active'
+        self.trajectories_accepted = 0
+        self.published = 0
+        self.last_reference = m.rest_pa.copy()
+        self._last_tick: float | None = None
+        self.rate = RateMeter(50)
+
+        self.pub = self.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
+        self.create_subscription(JointTrajectory, '/bip/trajectory', self._on_trajectory,
+                                 COMMAND_QOS)
+        self.create_subscription(Bool, '/bip/active', self._on_active, LATCHED_QOS)
+        self.create_subscription(Bool, '/human/tracking', self._on_tracking, LATCHED_QOS)
+        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+        self.diagnostics = Diagnostics(self, period)
+        self.diagnostics.add('reference', self._diag)
+
+    def _apply_params(self, params) -> None:
+        for prm in params:
+            if prm.name == 'alpha':
+                self.alpha = self.ab.alpha = float(prm.value)
+            elif prm.name == 'beta':
+                self.beta = self.ab.beta = float(prm.value)
+            elif prm.name == 'trajectory_timeout_s':
+                self.trajectory_timeout_s = float(prm.value)
+            elif prm.name == 'require_tracking':
+                self.require_tracking = bool(prm.value)
+
+    # ------------------------------------------------------------------ inputs
+    def _on_active(self, msg: Bool) -> None:
+        self.active = bool(msg.data)
+        if not self.active:
+            self._traj = None           # an interaction ended: never reuse its trajectory
+
+    def _on_tracking(self, msg: Bool) -> None:
+        self.tracking = bool(msg.data)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        now = time.monotonic()
+        topic = '/bip/trajectory'
+        if not self._guard.allow(now):
+            self.drops.drop(topic, 'flood', 'above trajectory_max_rate_hz', now)
+            return
+        try:
+            stamp, times, pos = self._validate(msg)
+        except ValidationError as exc:
+            self.drops.drop(topic, exc.reason, str(exc), now)
+            return
+        self._traj = (stamp, times, pos)
+        self._traj_rx = now
+        self.trajectories_accepted += 1
+
+    def _validate(self, msg: JointTrajectory):
+        m = self.muscles
+        idx = check_names(msg.joint_names, m.names)
+        n_pts = len(msg.points)
+        if n_pts == 0:
+            raise ValidationError('length', 'trajectory has no points')
+        if n_pts > self.max_points:
+            raise ValidationError('length', f'{n_pts} points > max_points {self.max_points}')
+        try:
+            times, pos = trajectory_arrays(msg)
+        except ValueError as exc:
+            raise ValidationError('length', str(exc)) from None
+        if not np.all(np.isfinite(pos)):
+            raise ValidationError('nonfinite', 'non-finite positions')
+        if not np.all(np.isfinite(times)) or np.any(times < 0):
+            raise ValidationError('time', 'time_from_start must be finite and >= 0')
+        if n_pts > 1 and np.any(np.diff(times) <= 0):
+            raise ValidationError('time', 'time_from_start not strictly increasing')
+        pos = pos[:, idx]
+        lo, hi = m.min_pa - self.range_tol, m.max_pa + self.range_tol
+        bad = np.flatnonzero(np.any((pos < lo) | (pos > hi), axis=1))
+        if bad.size:
+            raise ValidationError('range', f'{bad.size} point(s) outside [min, max] +- '
+                                  f'{self.range_tol:g} Pa, first at point {int(bad[0])}')
+        stamp = self._stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        return stamp, times, pos
+
+    # ------------------------------------------------------------------ the 10 Hz tick
+    def _target(self, now_mono: float, now_ros: float) -> np.ndarray:
+        rest = self.muscles.rest_pa
+        if not self.active:
+            self.mode = 'rest: not active'
+            return rest
+        if self.tracking is False or (self.tracking is None and self.require_tracking):
+            self.mode = 'rest: tracking lost'
+            return rest
+        if self._traj is None or self._traj_rx is None:
+            self.mode = 'rest: no trajectory'
+            return rest
+        if now_mono - self._traj_rx > self.trajectory_timeout_s:
+            self.mode = 'rest: trajectory stale'
+            return rest
+        stamp, times, pos = self._traj
+        self.mode = 'follow'
+        return evaluate(times, pos, now_ros - stamp)
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        dt = (1.0 / self.rate_hz) if self._last_tick is None else now - self._last_tick
+        self._last_tick = now
+        target = self._target(now, now_sec(self))
+        x = self.ab.step(target, dt)
+        if not np.all(np.isfinite(x)):      # never: defensive, restart from the output
+            self.ab.reset(self.limiter.output)
+            x = self.limiter.output
+        out = self.limiter.apply(x, dt)
+        if not np.allclose(out, x):
+            # keep the smoother's state consistent with what was sent (no wind-up)
+            self.ab.x = out.copy()
+            self.ab.v = np.clip(self.ab.v, -self.limiter.max_rate_pa_s,
+                                self.limiter.max_rate_pa_s)
+        self.last_reference = out
+        self.pub.publish(joint_state(self.muscles.names, out,
+                                            self.get_clock().now().to_msg()))
+        self.published += 1
+        self.rate.tick(now)
+
+    def _diag(self):
+        age = math.inf if self._traj_rx is None else time.monotonic() - self._traj_rx
+        c = self.limiter.counters
+        vals = {'mode': self.mode, 'rate_hz': self.rate.rate(), 'published': self.published,
+                'trajectories_accepted': self.trajectories_accepted, 'trajectory_age_s': age,
+                'active': self.active, 'tracking': self.tracking, 'rate_hits': c.rate_hits,
+                'clamp_hits': c.clamp_hits, **self.drops.values()}
+        level = Diagnostics.OK if self.mode == 'follow' or self.mode.endswith('not active') \
+            else Diagnostics.WARN
+        return level, self.mode, vals
+
+
+def main(args=None) -> int:
+    return run(Smoother, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

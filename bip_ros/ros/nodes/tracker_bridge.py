@@ -1,0 +1,350 @@
+"""tracker_bridge: one hand tracker input -> /human/right_hand (PointStamped, base_link, 30 Hz).
+
+Input (parameter ``input``):
+
+- ``point``: geometry_msgs/PointStamped on ``input_topic`` (default ``/tracker/point``);
+- ``pose``: geometry_msgs/PoseStamped (default ``/tracker/pose``), its position;
+- ``markers``: visualization_msgs/MarkerArray from the Azure Kinect ROS driver's body tracking
+  (default ``/body_tracking_data``): marker ``id = body_id * 100 + joint``; ``joint_index``
+  (default 15 = K4ABT_JOINT_HAND_RIGHT) picks the joint, ``body_selection`` the body
+  (``nearest`` to the robot base after the transform, ``first`` = lowest id, ``id`` =
+  ``body_id``);
+- ``udp``: datagrams on ``udp_host:udp_port``, ASCII ``t x y z`` or 32 bytes ``<dddd``
+  (docs/TRACKER_UDP.md), read by a socket thread.
+
+With ``input_frame_id`` set, point/pose/marker inputs stamped in another (non-empty) frame are
+dropped (the static transform is for that one sensor frame). Every sample goes through a static
+transform (``axes`` permutation/sign, then ``rpy`` and
+``translation``, :class:`bip_ros.io.tracker.StaticTransform`), a sanity check (finite, within
+``max_distance_m`` of the base), then optional smoothing (``exponential`` or ``one_euro``).
+A 30 Hz timer publishes the latest (``hold``) or interpolated (``linear``) sample, stamped
+with the tick time. No valid sample for ``timeout_s``: ``/human/tracking`` False (latched) and no
+hand samples until data returns (then True again).
+"""
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+
+import numpy as np
+from geometry_msgs.msg import PointStamped, PoseStamped
+from rclpy.node import Node
+from std_msgs.msg import Bool
+from visualization_msgs.msg import MarkerArray
+
+from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
+from bip_ros.io.tracker import (AZURE_KINECT_HAND_RIGHT, ExponentialSmoother, OneEuroFilter,
+                                Resampler, StaticTransform, parse_udp, select_body)
+from bip_ros.ros.convert import now_sec, stamp_to_sec
+from bip_ros.ros.declare import choice, declare, positive, reject_changes
+from bip_ros.ros.diagnostics import Diagnostics, RateMeter
+from bip_ros.ros.inputs import DropLog
+from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
+from bip_ros.ros.runtime import StartupError, require, run
+
+INPUTS = ('point', 'pose', 'markers', 'udp')
+DEFAULT_TOPICS = {'point': '/tracker/point', 'pose': '/tracker/pose',
+                  'markers': '/body_tracking_data', 'udp': ''}
+SMOOTHING = ('none', 'exponential', 'one_euro')
+BODY = ('nearest', 'first', 'id')
+
+
+class TrackerBridge(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__('tracker_bridge', **kwargs)
+        self.input = declare(self, 'input', 'udp', 'point | pose | markers | udp',
+                             read_only=True)
+        require(self.input in INPUTS, f"parameter 'input': must be one of {', '.join(INPUTS)}, "
+                f'got {self.input!r}')
+        topic = declare(self, 'input_topic', '', 'input topic (empty: the input\'s default)',
+                        read_only=True) or DEFAULT_TOPICS[self.input]
+        self.rate_hz = declare(self, 'rate_hz', 30.0, 'output rate, Hz', read_only=True,
+                               lo=1.0, hi=1000.0)
+        self.frame_id = declare(self, 'frame_id', 'base_link', 'output frame', read_only=True)
+        self.input_frame_id = declare(self, 'input_frame_id', '', 'point/pose/markers: the '
+                                      'sensor frame the static transform is for; inputs in '
+                                      'another (non-empty) frame are dropped; empty: any',
+                                      read_only=True)
+        translation = declare(self, 'translation', [0.0, 0.0, 0.0],
+                              'sensor frame origin in the robot frame, m', read_only=True)
+        rpy = declare(self, 'rpy', [0.0, 0.0, 0.0], 'sensor frame roll, pitch, yaw, rad',
+                      read_only=True)
+        axes = declare(self, 'axes', ['x', 'y', 'z'], 'input axis (optionally -) that becomes '
+                       'x, y, z before the rotation', read_only=True)
+        try:
+            self.transform = StaticTransform(translation, rpy, axes)
+        except ValueError as exc:
+            raise StartupError(f'static transform: {exc}') from None
+        self.joint_index = declare(self, 'joint_index', AZURE_KINECT_HAND_RIGHT,
+                                   'markers: k4abt joint index (15 = HAND_RIGHT)',
+                                   read_only=True, lo=0, hi=99)
+        self.body_selection = declare(self, 'body_selection', 'nearest',
+                                      'markers: nearest | first | id')
+        require(self.body_selection in BODY, f"parameter 'body_selection': must be one of "
+                f'{", ".join(BODY)}, got {self.body_selection!r}')
+        self.body_id = declare(self, 'body_id', 0, 'markers: body id for body_selection id',
+                               lo=0, hi=2**31 - 1)
+        host = declare(self, 'udp_host', '127.0.0.1', 'udp: address to bind', read_only=True)
+        port = declare(self, 'udp_port', 5005, 'udp: port to bind (0 = any free port)',
+                       read_only=True, lo=0, hi=65535)
+        resample = declare(self, 'resample', 'hold', 'hold | linear', read_only=True)
+        delay = declare(self, 'interp_delay_s', 0.034, 'linear: output lags the newest sample '
+                        'by this, s', read_only=True, lo=0.0, hi=1.0)
+        try:
+            self.resampler = Resampler(resample, delay)
+        except ValueError as exc:
+            raise StartupError(f"parameter 'resample': {exc}") from None
+        smoothing = declare(self, 'smoothing', 'none', 'none | exponential | one_euro',
+                            read_only=True)
+        require(smoothing in SMOOTHING, f"parameter 'smoothing': must be one of "
+                f'{", ".join(SMOOTHING)}, got {smoothing!r}')
+        tau = declare(self, 'smoothing_tau_s', 0.05, 'exponential: time constant, s',
+                      read_only=True, lo=0.0, hi=10.0)
+        mc = declare(self, 'one_euro_min_cutoff', 1.0, 'one_euro: min cutoff, Hz',
+                     read_only=True, lo=1e-3, hi=1000.0)
+        beta = declare(self, 'one_euro_beta', 0.5, 'one_euro: speed coefficient, s/m',
+                       read_only=True, lo=0.0, hi=1000.0)
+        dc = declare(self, 'one_euro_d_cutoff', 1.0, 'one_euro: speed cutoff, Hz',
+                     read_only=True, lo=1e-3, hi=1000.0)
+        self.filter = {'none': None, 'exponential': ExponentialSmoother(tau),
+                       'one_euro': OneEuroFilter(mc, beta, dc)}[smoothing]
+        self.timeout_s = declare(self, 'timeout_s', 0.3, 'no valid sample for this long: '
+                                 'tracking lost, s', lo=0.01, hi=60.0)
+        self.max_distance_m = declare(self, 'max_distance_m', 3.0, 'drop samples farther from '
+                                      'the base, m', lo=0.01, hi=100.0)
+        max_rate = declare(self, 'max_input_rate_hz', 120.0, 'flood guard on the input, Hz',
+                           read_only=True, lo=1.0, hi=1e5)
+        max_future = declare(self, 'max_future_s', 0.1, 'accept stamps this far ahead, s',
+                             read_only=True, lo=0.0, hi=10.0)
+        max_age = declare(self, 'max_age_s', 0.5, 'drop samples older than, s', read_only=True,
+                          lo=0.001, hi=100.0)
+        period = declare(self, 'diagnostics_period_s', 1.0, '/diagnostics period, s',
+                         read_only=True, lo=0.05, hi=60.0)
+        reject_changes(self, {'body_selection': choice(BODY),
+                                     'timeout_s': positive,
+                                     'max_distance_m': positive})
+        if hasattr(self, 'add_post_set_parameters_callback'):
+            self.add_post_set_parameters_callback(self._apply_params)
+
+        self._lock = threading.Lock()
+        self.drops = DropLog(self)
+        self._guard = RateGuard(max_rate, burst=10)
+        self._stamps = StampChecker(max_future, max_age)
+        self._udp_last_t: float | None = None
+        self._last_rx: float | None = None      # monotonic arrival of the last valid sample
+        self.tracking: bool | None = None
+        self.samples_in = 0
+        self.published = 0
+        self.rate = RateMeter(60)
+        self.hand_pub = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
+        self.tracking_pub = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
+        self._set_tracking(False)
+        self._sock = None
+        self._stop = threading.Event()
+        if self.input == 'point':
+            self.create_subscription(PointStamped, topic, self._on_point, SENSOR_QOS)
+        elif self.input == 'pose':
+            self.create_subscription(PoseStamped, topic, self._on_pose, SENSOR_QOS)
+        elif self.input == 'markers':
+            self.create_subscription(MarkerArray, topic, self._on_markers, SENSOR_QOS)
+        else:
+            try:
+                self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self._sock.bind((host, port))
+                self._sock.settimeout(0.1)
+            except OSError as exc:
+                raise StartupError(f'udp: cannot bind {host}:{port} ({exc})') from None
+            self.udp_port = self._sock.getsockname()[1]
+            self._thread = threading.Thread(target=self._udp_loop, name='tracker-udp',
+                                            daemon=True)
+            self._thread.start()
+        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+        self._last_tick: float | None = None
+        self.diagnostics = Diagnostics(self, period)
+        self.diagnostics.add('hand', self._diag)
+        where = f'udp {host}:{self.udp_port}' if self._sock else topic
+        self.get_logger().info(f'tracker_bridge: input {self.input} from {where}')
+
+    def _apply_params(self, params) -> None:
+        for prm in params:
+            if prm.name in ('body_selection', 'body_id', 'timeout_s', 'max_distance_m'):
+                setattr(self, prm.name, prm.value)
+
+    # ------------------------------------------------------------------ inputs
+    def _accept(self, xyz_sensor, where: str, stamp: float | None, now: float,
+                transform_done: bool = False) -> None:
+        """Validate one sample (already flood-guarded) and hand it to the resampler."""
+        try:
+            p = np.asarray(xyz_sensor, dtype=float).reshape(-1)
+            if p.size != 3 or not np.all(np.isfinite(p)):
+                raise ValidationError('nonfinite', 'position is not 3 finite numbers')
+            if stamp is not None:
+                self._stamps.check(stamp, now_sec(self))
+            out = p if transform_done else self.transform.apply(p)
+            with np.errstate(over='ignore'):      # 1e300 -> inf -> dropped as range
+                dist = float(np.linalg.norm(out))
+            if dist > self.max_distance_m:
+                raise ValidationError('range', f'{dist:.2f} m from the base > max_distance_m '
+                                      f'{self.max_distance_m}')
+        except ValidationError as exc:
+            self.drops.drop(where, exc.reason, str(exc), now)
+            return
+        with self._lock:
+            self.resampler.add(now, out)
+            self._last_rx = now
+            self.samples_in += 1
+
+    def _flood(self, where: str, now: float) -> bool:
+        if self._guard.allow(now):
+            return False
+        self.drops.drop(where, 'flood', 'above max_input_rate_hz', now)
+        return True
+
+    def _wrong_frame(self, frame: str) -> bool:
+        return bool(frame and self.input_frame_id and frame != self.input_frame_id)
+
+    def _frame_drop(self, where: str, frame: str, now: float) -> None:
+        self.drops.drop(where, 'frame', f'frame {frame!r}, expected {self.input_frame_id!r}',
+                        now)
+
+    def _on_point(self, msg: PointStamped) -> None:
+        now = time.monotonic()
+        if self._flood('point', now):
+            return
+        if self._wrong_frame(msg.header.frame_id):
+            self._frame_drop('point', msg.header.frame_id, now)
+            return
+        self._accept((msg.point.x, msg.point.y, msg.point.z), 'point',
+                     stamp_to_sec(msg.header.stamp), now)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        now = time.monotonic()
+        if self._flood('pose', now):
+            return
+        if self._wrong_frame(msg.header.frame_id):
+            self._frame_drop('pose', msg.header.frame_id, now)
+            return
+        q = msg.pose.position
+        self._accept((q.x, q.y, q.z), 'pose', stamp_to_sec(msg.header.stamp), now)
+
+    def _on_markers(self, msg: MarkerArray) -> None:
+        now = time.monotonic()
+        if self._flood('markers', now):
+            return
+        points, stamps = {}, {}
+        skipped: dict[str, str] = {}        # reason -> an example, when no body is left
+        for mk in msg.markers:
+            if mk.id < 0 or mk.id % 100 != self.joint_index:
+                continue
+            if self._wrong_frame(mk.header.frame_id):
+                skipped.setdefault('frame', mk.header.frame_id)
+                continue
+            q = mk.pose.position
+            p = np.array([q.x, q.y, q.z], dtype=float)
+            if np.all(np.isfinite(p)):
+                points[mk.id // 100] = self.transform.apply(p)
+                stamps[mk.id // 100] = stamp_to_sec(mk.header.stamp)
+            else:
+                skipped.setdefault('nonfinite', 'position is not 3 finite numbers')
+        if not points and 'frame' in skipped:
+            self._frame_drop('markers', skipped['frame'], now)
+            return
+        if not points and 'nonfinite' in skipped:
+            self.drops.drop('markers', 'nonfinite', skipped['nonfinite'], now)
+            return
+        try:
+            body = select_body(points, self.body_selection, int(self.body_id))
+        except ValueError as exc:
+            self.drops.drop('markers', 'config', str(exc), now)
+            return
+        if body is None:
+            self.drops.drop('markers', 'no_body', f'no body with joint {self.joint_index}'
+                            + (f' and id {self.body_id}' if self.body_selection == 'id' else ''),
+                            now)
+            return
+        self._accept(points[body], 'markers', stamps[body], now, transform_done=True)
+
+    def _udp_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, _ = self._sock.recvfrom(4096)
+            except socket.timeout:
+                continue
+            except OSError:
+                if self._stop.is_set():
+                    return
+                time.sleep(0.05)
+                continue
+            now = time.monotonic()
+            if self._flood('udp', now):
+                continue
+            try:
+                t, xyz = parse_udp(data)
+            except ValueError as exc:
+                self.drops.drop('udp', 'format', str(exc), now)
+                continue
+            last = self._udp_last_t
+            if last is not None and t <= last:
+                self.drops.drop('udp', 'out_of_order' if t < last else 'duplicate',
+                                f'sender time {t:.6f} not after {last:.6f}', now)
+                continue
+            self._udp_last_t = t
+            self._accept(xyz, 'udp', None, now)
+
+    # ------------------------------------------------------------------ output
+    def _set_tracking(self, ok: bool) -> None:
+        if ok != self.tracking:
+            self.tracking = ok
+            self.tracking_pub.publish(Bool(data=ok))
+            if not ok and self.samples_in:
+                self.get_logger().warning('hand tracking lost')
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        dt = (1.0 / self.rate_hz) if self._last_tick is None else now - self._last_tick
+        self._last_tick = now
+        with self._lock:
+            fresh = self._last_rx is not None and now - self._last_rx <= self.timeout_s
+            p = self.resampler.value(now) if fresh else None
+            if not fresh and self._last_rx is not None:
+                self.resampler.reset()
+                self._last_rx = None
+                if self.filter is not None:
+                    self.filter.reset()
+        if p is None:
+            self._set_tracking(False)
+            return
+        if self.filter is not None:
+            p = self.filter(p, dt)
+        self._set_tracking(True)
+        msg = PointStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.frame_id
+        msg.point.x, msg.point.y, msg.point.z = (float(v) for v in p)
+        self.hand_pub.publish(msg)
+        self.published += 1
+        self.rate.tick(now)
+
+    def _diag(self):
+        age = math.inf if self._last_rx is None else time.monotonic() - self._last_rx
+        vals = {'input': self.input, 'tracking': self.tracking, 'rate_hz': self.rate.rate(),
+                'samples_in': self.samples_in, 'published': self.published, 'sample_age_s': age,
+                **self.drops.values()}
+        return (Diagnostics.OK if self.tracking else Diagnostics.WARN,
+                'tracking' if self.tracking else 'no hand', vals)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._sock is not None:
+            self._thread.join(0.5)
+            self._sock.close()
+
+
+def main(args=None) -> int:
+    return run(TrackerBridge, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,100 @@
+"""The one entry-point shape of every node (:func:`run`) and the executor it spins on."""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from typing import Callable, Iterable
+
+import rclpy
+import rclpy.executors
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+
+class StartupError(Exception):
+    """A node cannot start (bad parameter, missing file); main() logs one line and exits 2."""
+
+
+def require(cond: bool, message: str) -> None:
+    """Raise :class:`StartupError` with ``message`` unless ``cond``."""
+    if not cond:
+        raise StartupError(message)
+
+
+def make_executor():
+    """rclpy's C++ EventsExecutor where this rclpy has it (Jazzy backport, several times less
+    overhead per message than the Python executor: matters for the 500 Hz nodes on a small
+    PC), else the SingleThreadedExecutor. ``BIP_ROS_EXECUTOR=single`` forces the latter."""
+    if os.environ.get('BIP_ROS_EXECUTOR', '') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:
+            pass
+    return rclpy.executors.SingleThreadedExecutor()
+
+
+def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int:
+    """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
+
+    rclpy's own signal handler would invalidate the context on SIGINT before ``close()``
+    runs; here SIGINT and SIGTERM only set a flag that ends the spin loop, so
+    ``close()`` runs with a live context (the driver ramps to safe and vents there), then
+    the node is destroyed and rclpy shut down. A command line that rcl refuses (an
+    unparseable ``--params-file``) and a :class:`StartupError` give one line and exit 2.
+    """
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        line = str(exc).splitlines()[0] if str(exc) else 'rcl initialisation failed'
+        print(f'[ERROR] {line}', file=sys.stderr)
+        return 2
+
+    stop = threading.Event()
+
+    def _interrupt(signum, frame):
+        # Only set a flag: an exception raised from a signal handler can land inside a
+        # pybind11 call (e.g. while rclpy takes a message) and come out as a RuntimeError.
+        stop.set()
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, _interrupt)
+        except ValueError:          # not the main thread (tests): keep the defaults
+            pass
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor = make_executor()
+        executor.add_node(node)
+        # Wake at least every 0.2 s to see the stop flag (rclpy's own signal handler, which
+        # would wake the wait set, is off so that close() still has a live context).
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.2)
+    except StartupError as exc:
+        print(f'[ERROR] {exc}', file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for sig in previous:        # a second Ctrl-C during close() must not abort it
+            signal.signal(sig, signal.SIG_IGN)
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if callable(close):
+                try:
+                    close()
+                except Exception as exc:  # noqa: BLE001 - still shut down
+                    print(f'[WARN] close failed: {exc}', file=sys.stderr)
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return code

@@ -1,0 +1,171 @@
+"""The whole graph as separate processes on a private domain, driven by sim_partner.
+
+One graph run covers: trajectories published, measured pressures following the predicted
+trajectory, recording demonstrations, reset + new interaction, SIGKILL of bip_node (driver
+back to the safe pressure within the bound, restart works), SIGKILL of the recorder (bag
+readable up to its last chunk, earlier bags untouched), clean shutdown. A second run checks a
+partner who never moves. Tolerances are printed with the measured values (``pytest -s``).
+"""
+from __future__ import annotations
+
+import hashlib
+import signal
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from bip_ros.params import MuscleSet
+from bip_ros.graph.launcher import RunOptions, start_graph, summarize
+
+pytestmark = pytest.mark.graph
+
+#: measured vs predicted trajectory during an interaction: RMSE over muscles and time
+PREDICTION_RMSE_TOL_PA = 30_000.0
+REST_TOL_PA = 15_000.0
+#: bip_node is killed once a muscle is this far from rest (or the phase is past 0.5)
+KILL_DEV_PA = 20_000.0
+
+
+def _hash_tree(path):
+    h = hashlib.sha256()
+    for f in sorted(p for p in path.rglob('*') if p.is_file()):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _wait_active(mon, value, timeout_s, after=0.0):
+    return mon.wait_for(lambda m: any(v == value and rx > after
+                                      for rx, v in zip(m.active.rx, m.active.v)), timeout_s)
+
+
+def _near_rest(mon, rest, since, tol):
+    with mon.lock:
+        rows = [(t, v) for t, v in zip(mon.state.rx, mon.state.v) if t > since]
+    return bool(rows) and np.max(np.abs(rows[-1][1] - rest)) <= tol
+
+
+def _near_peak(mon, rest, since):
+    with mon.lock:
+        phase = [v[0] for t, v in zip(mon.phase.rx, mon.phase.v) if t > since]
+        dev = [np.max(np.abs(v - rest)) for t, v in zip(mon.state.rx, mon.state.v)
+               if t > since][-5:]
+    return (bool(phase) and phase[-1] > 0.5) or (len(dev) == 5 and min(dev) > KILL_DEV_PA)
+
+
+def test_graph_with_sim_partner(tmp_path):
+    rest = MuscleSet.load().rest_pa
+    rec_dir = tmp_path / 'recordings'
+    opts = RunOptions(speed='fast', log_dir=str(tmp_path / 'logs'))
+    g, mon = start_graph(opts)
+    try:
+        g.start('recorder', {'out_dir': str(rec_dir), 'participant': 'P01', 'speed': 'fast',
+                             'trajectory_id': 'graph', 'repetition': '1'})
+        t0 = time.time()
+        ok, msg = mon.call('/recorder/start', 20)
+        assert ok, msg
+        # --- interaction 1: trajectories, prediction followed
+        assert _wait_active(mon, True, 15), 'no interaction started'
+        time.sleep(5.0)
+        s = summarize(mon, t0, time.time())
+        print('\ninteraction 1:', {k: round(v, 3) if isinstance(v, float) else v
+                                   for k, v in s.items()})
+        assert s['n_trajectories'] >= 5
+        assert 2.0 <= s['rate_trajectory_hz'] <= 4.0
+        assert s['prediction_rmse_pa'] < PREDICTION_RMSE_TOL_PA
+        ok, msg = mon.call('/recorder/stop')
+        assert ok, msg
+        bag1 = rec_dir / 'demo_001'
+        hash1 = _hash_tree(bag1)
+        # --- reset, new interaction
+        t_reset = time.time()
+        assert mon.call('/bip_node/reset')[0]
+        assert mon.wait_for(lambda m: m.active.v and m.active.v[-1] is False, 5)
+        assert mon.call('/recorder/start')[0]
+        assert mon.call('/sim_partner/restart')[0]
+        assert _wait_active(mon, True, 15, after=t_reset), 'no new interaction after reset'
+        # --- SIGKILL bip_node mid-interaction, near the peak of the reach (phase > 0.5 or a
+        # muscle more than KILL_DEV_PA from rest): driver back to rest within the bound
+        t_act = time.time()
+        assert mon.wait_for(lambda m: _near_peak(m, rest, t_act), 15), \
+            'the reach never got near its peak'
+        assert mon.call('/recorder/stop')[0]
+        hash2 = _hash_tree(rec_dir / 'demo_002')
+        assert mon.call('/recorder/start')[0]
+        with mon.lock:
+            p_kill = mon.state.v[-1].copy()
+            phase_kill = mon.phase.v[-1][0] if mon.phase.v else float('nan')
+        t_kill = time.time()
+        g.kill('bip_node', signal.SIGKILL)
+        # bound: smoother trajectory timeout (1 s) + glide at half the rate limit + settling
+        # of the alpha-beta smoother and PID (1.5 s)
+        glide = np.max(np.abs(p_kill - rest) / (0.5 * MuscleSet.load().max_rate_pa_s))
+        bound = 1.0 + glide + 1.5
+        reached = mon.wait_for(lambda m: _near_rest(m, rest, t_kill, REST_TOL_PA), bound + 5)
+        t_safe = time.time() - t_kill
+        print(f'bip_node SIGKILL at phase {phase_kill:.3f}: max |p - rest| at kill '
+              f'{np.max(np.abs(p_kill - rest)):.0f} Pa,'
+              f' back within {REST_TOL_PA:.0f} Pa of rest after {t_safe:.2f} s (bound '
+              f'{bound:.2f} s)')
+        assert reached and t_safe <= bound
+        # --- recorder SIGKILL mid-write: bag readable up to its last chunk
+        time.sleep(1.0)
+        g.kill('recorder', signal.SIGKILL)
+        from bip_ros.io.bags import read_recording
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter('always')
+            rec3 = read_recording(rec_dir / 'demo_003')
+        print(f'killed recorder: demo_003 recovered {len(rec3.state_t)} state, '
+              f'{len(rec3.hand_t)} hand messages')
+        assert len(rec3.state_t) > 50
+        assert _hash_tree(bag1) == hash1 and _hash_tree(rec_dir / 'demo_002') == hash2
+        # --- restart bip_node: a new interaction works
+        g.start('bip_node', {}, name='bip_node_2')
+        time.sleep(4.0)
+        t_restart = time.time()
+        assert mon.call('/sim_partner/restart', 20)[0]
+        assert _wait_active(mon, True, 20, after=t_restart), 'no interaction after restart'
+    finally:
+        mon.close()
+        exits = g.stop()
+    print('exit codes:', exits)
+    assert g.group_members() == []
+    killed = {'bip_node', 'recorder'}
+    assert all(c == 0 for n, c in exits.items() if n not in killed), exits
+    # round trip: train on the recorded demonstrations, then replay a test bag through it
+    model = tmp_path / 'model.npz'
+    r = subprocess.run([sys.executable, '-m', 'bip_ros.cli', 'train', str(rec_dir / 'demo_001'),
+                        str(rec_dir / 'demo_002'), '--out', str(model), '--quiet'],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    from bip_ros import paths
+    from bip_ros.io.bags import find_bags
+    bag = find_bags(paths.default_bags_dir())[0]
+    r = subprocess.run([sys.executable, '-m', 'bip_ros.cli', 'evaluate', '--model', str(model),
+                        str(bag), '--json', str(tmp_path / 'eval.json'), '--quiet'],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+
+
+def test_partner_who_never_moves_leaves_robot_at_rest(tmp_path):
+    rest = MuscleSet.load().rest_pa
+    g, mon = start_graph(RunOptions(speed='none', log_dir=str(tmp_path / 'logs')))
+    try:
+        t0 = time.time()
+        time.sleep(6.0)
+        s = summarize(mon, t0, time.time())
+        with mon.lock:
+            st = np.vstack([v for t, v in zip(mon.state.rx, mon.state.v) if t > t0])
+    finally:
+        mon.close()
+        exits = g.stop()
+    dev = float(np.max(np.abs(st - rest)))
+    print(f'\nstill partner: {s["interactions"]} interactions, max |p - rest| {dev:.0f} Pa')
+    assert s['interactions'] == 0 and s['n_trajectories'] == 0
+    assert dev < REST_TOL_PA
+    assert all(c == 0 for c in exits.values()), exits
+    assert g.group_members() == []
