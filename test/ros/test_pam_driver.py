@@ -228,9 +228,8 @@ def test_bad_inputs_on_reference_and_sensor_are_dropped_and_counted(rig):
 
     feed_sensor(0.8)
     now = now_sec(rig.node)
-    nan = good.copy(); nan[3] = math.nan
-    inf = good.copy(); inf[5] = math.inf
-    high = good.copy(); high[0] = m.max_pa[0] + 1.0
+    nan, inf, high = good.copy(), good.copy(), good.copy()
+    nan[3], inf[5], high[0] = math.nan, math.inf, m.max_pa[0] + 1.0
     cases = {
         'nonfinite': [rig.ref_msg(nan), rig.ref_msg(inf)],
         'range': [rig.ref_msg(high), rig.ref_msg(-good)],

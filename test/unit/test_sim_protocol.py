@@ -2,7 +2,6 @@
 import numpy as np
 import pytest
 
-from bip_ros.sim.partner import Partner, make_participants
 from bip_ros.sim.protocol import (OpenLoopPolicy, Simulator, bip_test_partners,
                                   run_interaction, static_test_set, training_set)
 
