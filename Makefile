@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 OUT    ?= out
 export PYTHONUNBUFFERED := 1
 
-.PHONY: handshake demo report test bench install clean
+.PHONY: handshake demo report test lint bench install clean
 
 $(VENV)/.deps: setup.py requirements-test.txt
 	python3 -m venv $(VENV)
@@ -35,6 +35,11 @@ demo: install
 
 test: install
 	$(PY) -m pytest -q test
+
+# The import contracts (.importlinter) and the lint rules (ruff.toml); also run by `make test`.
+lint: $(VENV)/.deps
+	$(VENV)/bin/lint-imports --no-cache
+	$(VENV)/bin/ruff check --no-cache .
 
 bench: install
 	$(PY) bench/filter_speed.py
