@@ -11,43 +11,39 @@ import time
 import numpy as np
 import pytest
 
-from node_harness import FaultSummary, init_rclpy, shutdown_rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from node_harness import FaultSummary, NodeRig
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
 
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PointStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool, Float64MultiArray  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
-
-from bip_ros.ros.convert import now_sec, sec_to_stamp, stamp_to_sec, trajectory_arrays  # noqa: E402
-from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS  # noqa: E402
-from bip_ros.ros.nodes.bip_node import BipNode  # noqa: E402
-from bip_ros.ros.nodes.smoother import Smoother  # noqa: E402
-from bip_ros.sim.partner import Partner, PartnerConfig, lead_goal, make_participants  # noqa: E402
+from bip_ros.ros.convert import now_sec, sec_to_stamp, stamp_to_sec, trajectory_arrays
+from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.nodes.bip_node import BipNode
+from bip_ros.ros.nodes.smoother import Smoother
+from bip_ros.sim.partner import Partner, PartnerConfig, lead_goal, make_participants
 
 SUMMARY = FaultSummary()
 HAND_HZ = 30.0
 
 
 @pytest.fixture(scope='module', autouse=True)
-def ros():
-    init_rclpy()
+def ros(ros_context):
     yield
     SUMMARY.print_table('bip_node (+ smoother)')
-    shutdown_rclpy()
 
 
-class Rig:
+class Rig(NodeRig):
     """bip_node + smoother + a test node (hand and tracking publishers, recorders of every
     output); ``spin`` counts exceptions that escape a callback as crashes."""
 
     def __init__(self):
         self.bip = BipNode()
         self.smoother = Smoother()
+        super().__init__(self.bip, self.smoother, name='bip_faults_test', count_crashes=True)
         self.m = self.bip.muscles
-        n = self.node = rclpy.create_node('bip_faults_test')
+        n = self.node
         self.hand_pub = n.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
         self.tracking_pub = n.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
         self.active, self.phase, self.traj, self.refs, self.diag = [], [], [], [], []
@@ -67,10 +63,6 @@ class Rig:
                               RELIABLE_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append,
                               RELIABLE_QOS)
-        self.ex = SingleThreadedExecutor()
-        for node in (self.bip, self.smoother, n):
-            self.ex.add_node(node)
-        self.crashes = 0
         self.injected = 0
         cfg = PartnerConfig.load()
         self.person = make_participants(1, 0, cfg)[0]
@@ -78,17 +70,6 @@ class Rig:
         self.rest_hand = self.person.rest_hand
 
     # -------------------------------------------------------------- helpers
-    def spin(self, seconds, until=None):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            try:
-                self.ex.spin_once(timeout_sec=0.005)
-            except Exception:  # noqa: BLE001 - an exception out of a callback = a crash
-                self.crashes += 1
-            if until is not None and until():
-                return True
-        return until() if until is not None else True
-
     def now(self):
         return now_sec(self.node)
 
@@ -150,21 +131,13 @@ class Rig:
                     return {kv.key: kv.value for kv in st.values}
         return {}
 
-    def close(self):
-        for node in (self.bip, self.smoother, self.node):
-            self.ex.remove_node(node)
-        self.bip.close()
-        for node in (self.bip, self.smoother, self.node):
-            node.destroy_node()
-
 
 @pytest.fixture
-def rig():
-    r = Rig()
+def rig(make_rig):
+    r = make_rig(cls=Rig)
     r.tracking_pub.publish(Bool(data=True))
     r.spin(0.3)
-    yield r
-    r.close()
+    return r
 
 
 def test_bad_hand_inputs_are_dropped_counted_and_the_node_still_works(rig):

@@ -10,57 +10,38 @@ import time
 import numpy as np
 import pytest
 
-from node_harness import FaultSummary, init_rclpy, shutdown_rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, PoseStamped
+from node_harness import FaultSummary, NodeRig
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
 
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PointStamped, PoseStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
-
-from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp  # noqa: E402
-from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
+from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
+from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 
 SUMMARY = FaultSummary()
 
 
 @pytest.fixture(scope='module', autouse=True)
-def ros():
-    init_rclpy()
+def ros(ros_context):
     yield
     SUMMARY.print_table('sim_plant, sim_partner, tracker_bridge, recorder')
-    shutdown_rclpy()
 
 
-class Harness:
+class Harness(NodeRig):
     """One node under test plus a test node on one executor; exceptions out of callbacks
     (spun or called directly) are counted as crashes instead of failing at once."""
 
     def __init__(self, node):
+        super().__init__(node, name=f'{node.get_name()}_faults_test', count_crashes=True,
+                         step=0.003)
         self.dut = node
-        self.node = rclpy.create_node(f'{node.get_name()}_faults_test')
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(node)
-        self.ex.add_node(self.node)
-        self.crashes = 0
         self.injected = 0
         self.diag = []
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append,
                                       RELIABLE_QOS)
-
-    def spin(self, seconds, until=None):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            try:
-                self.ex.spin_once(timeout_sec=0.003)
-            except Exception:  # noqa: BLE001
-                self.crashes += 1
-            if until is not None and until():
-                return True
-        return until() if until is not None else True
 
     def call(self, fn, msg):
         try:
@@ -102,14 +83,6 @@ class Harness:
                 if st.name.startswith(status_prefix):
                     return {kv.key: kv.value for kv in st.values}
         return {}
-
-    def close(self):
-        close = getattr(self.dut, 'close', None)
-        if callable(close):
-            close()
-        for n in (self.dut, self.node):
-            self.ex.remove_node(n)
-            n.destroy_node()
 
 
 def _assert_counted(counts, values, topic, reasons, key='drops {}:{}'):

@@ -9,31 +9,26 @@ import time
 import numpy as np
 import pytest
 
-from node_harness import FaultSummary, call, init_rclpy, shutdown_rclpy, spin
+from node_harness import FaultSummary, NodeRig, call, spin
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from bip_ros.control.watchdog import SafetyState  # noqa: E402
-from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp  # noqa: E402
-from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
-from bip_ros.ros.nodes.pam_driver import PamDriver  # noqa: E402
+from bip_ros.control.watchdog import SafetyState
+from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
+from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.nodes.pam_driver import PamDriver
 
 SUMMARY = FaultSummary()
 
 
 @pytest.fixture(scope='module', autouse=True)
-def ros():
-    init_rclpy()
+def ros(ros_context):
     yield
     SUMMARY.print_table('pam_driver')
-    shutdown_rclpy()
 
 
-class Rig:
+class Rig(NodeRig):
     """A driver, a test node publishing /pam/reference (and /pam/sensor for backend sim),
     and a record of every tick (target, valve command) taken from the control thread."""
 
@@ -42,8 +37,8 @@ class Rig:
                      Parameter('ramp_time_s', value=0.5)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
         self.driver = PamDriver(parameter_overrides=overrides)
+        super().__init__(self.driver, name='pam_driver_test')
         self.m = self.driver.muscles
-        self.node = rclpy.create_node('pam_driver_test')
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
         self.sensor_pub = self.node.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
         self.states = []
@@ -51,9 +46,6 @@ class Rig:
                                       lambda msg: self.states.append(
                                           (time.monotonic(), np.array(msg.position))),
                                       SENSOR_QOS)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.driver)
-        self.ex.add_node(self.node)
         self.ticks = []
         self._lock = threading.Lock()
         self.driver.tick_hook = self._hook
@@ -113,19 +105,10 @@ class Rig:
                     bad += 1
         return bad
 
-    def close(self):
-        self.driver.close()
-        self.ex.remove_node(self.driver)
-        self.ex.remove_node(self.node)
-        self.driver.destroy_node()
-        self.node.destroy_node()
-
 
 @pytest.fixture
-def rig(request):
-    r = Rig(**getattr(request, 'param', {}))
-    yield r
-    r.close()
+def rig(request, make_rig):
+    return make_rig(cls=Rig, **getattr(request, 'param', {}))
 
 
 def test_measured_pressures_follow_a_step_reference(rig):

@@ -9,37 +9,33 @@ import time
 import numpy as np
 import pytest
 
-from node_harness import FaultSummary, init_rclpy, shutdown_rclpy, spin
+from geometry_msgs.msg import PointStamped
+from node_harness import FaultSummary, spin
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from trajectory_msgs.msg import JointTrajectory
 
-import rclpy  # noqa: E402
-from geometry_msgs.msg import PointStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
-
-from bip_ros.io.tracker import StaticTransform, parse_udp  # noqa: E402
-from bip_ros.ros.convert import joint_trajectory, now_sec, sec_to_stamp, stamp_to_sec  # noqa: E402
-from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS  # noqa: E402
-from bip_ros.ros.nodes.smoother import Smoother  # noqa: E402
-from bip_ros.ros.nodes.tracker_bridge import TrackerBridge  # noqa: E402
+from bip_ros.io.tracker import StaticTransform, parse_udp
+from bip_ros.ros.convert import joint_trajectory, now_sec, sec_to_stamp, stamp_to_sec
+from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.nodes.smoother import Smoother
+from bip_ros.ros.nodes.tracker_bridge import TrackerBridge
 
 SUMMARY = FaultSummary()
 
 
 @pytest.fixture(scope='module', autouse=True)
-def ros():
-    init_rclpy()
+def ros(ros_context):
     yield
     SUMMARY.print_table('smoother + tracker_bridge')
-    shutdown_rclpy()
 
 
 @pytest.fixture
-def smoother_rig():
+def smoother_rig(make_rig):
     s = Smoother()
-    node = rclpy.create_node('smoother_test')
+    rig = make_rig(s, name='smoother_test')
+    node = rig.node
     refs = []
     node.create_subscription(JointState, '/pam/reference',
                              lambda m: refs.append((stamp_to_sec(m.header.stamp),
@@ -47,13 +43,7 @@ def smoother_rig():
     pubs = {'traj': node.create_publisher(JointTrajectory, '/bip/trajectory', COMMAND_QOS),
             'active': node.create_publisher(Bool, '/bip/active', LATCHED_QOS),
             'tracking': node.create_publisher(Bool, '/human/tracking', LATCHED_QOS)}
-    ex = SingleThreadedExecutor()
-    ex.add_node(s)
-    ex.add_node(node)
-    yield s, node, pubs, refs, ex
-    for n in (s, node):
-        ex.remove_node(n)
-        n.destroy_node()
+    return s, node, pubs, refs, rig.ex
 
 
 def _trajectory(node, names, values, duration=3.0):
@@ -154,21 +144,19 @@ def test_static_transform_axes_rotation_translation():
         StaticTransform(axes=['x', 'x', 'z'])
 
 
-def test_tracker_bridge_udp_to_right_hand_at_30_hz_then_tracking_false(tmp_path):
+def test_tracker_bridge_udp_to_right_hand_at_30_hz_then_tracking_false(tmp_path, make_rig):
     tb = TrackerBridge(parameter_overrides=[
         Parameter('input', value='udp'), Parameter('udp_port', value=0),
         Parameter('translation', value=[0.5, 0.0, 0.2]), Parameter('rpy', value=[0.0, 0.0, 0.0]),
         Parameter('axes', value=['z', '-x', '-y']), Parameter('timeout_s', value=0.3)])
-    node = rclpy.create_node('tracker_test')
+    rig = make_rig(tb, name='tracker_test')
+    node, ex = rig.node, rig.ex
     hands, tracking = [], []
     node.create_subscription(PointStamped, '/human/right_hand',
                              lambda m: hands.append((time.monotonic(), m)), SENSOR_QOS)
     node.create_subscription(Bool, '/human/tracking',
                              lambda m: tracking.append((time.monotonic(), m.data)),
                              LATCHED_QOS)
-    ex = SingleThreadedExecutor()
-    ex.add_node(tb)
-    ex.add_node(node)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     addr = ('127.0.0.1', tb.udp_port)
     try:
@@ -192,10 +180,7 @@ def test_tracker_bridge_udp_to_right_hand_at_30_hz_then_tracking_false(tmp_path)
         spin(ex, 1.0)
     finally:
         sock.close()
-        tb.close()
-        for n in (tb, node):
-            ex.remove_node(n)
-            n.destroy_node()
+        rig.close()
     win = [(t, m) for t, m in hands if t0 + 0.5 <= t <= t_stop - 0.1]
     rate = (len(win) - 1) / (win[-1][0] - win[0][0])
     p = win[-1][1].point
