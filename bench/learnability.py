@@ -3,7 +3,7 @@
 
 Trains on the simulated 108-demonstration training set, then replays new participants
 following the 12 training trajectories at fast / normal / slow speed. Prints RMSE (Pa) of the
-predicted muscle pressures at 25/50/75/100 % (INTERFACES.md convention) per speed.
+predicted muscle pressures at 25/50/75/100 % (docs/INTERFACES.md convention) per speed.
 
     python bench/learnability.py [--people 4] [--seed 0]
 """

@@ -1,4 +1,4 @@
-"""Replay a recorded interaction through the filter and score it (INTERFACES.md, evaluate)."""
+"""Replay a recorded interaction through the filter and score it (docs/INTERFACES.md)."""
 from __future__ import annotations
 
 import time

@@ -57,7 +57,7 @@ def phase_error(estimated: float, true: float) -> float:
 
 
 def checkpoint_counts(T: int, checkpoints: Sequence[float] = (0.25, 0.5, 0.75, 1.0)) -> list[int]:
-    """Samples assimilated at each checkpoint: ``ceil(c T)`` (INTERFACES.md)."""
+    """Samples assimilated at each checkpoint: ``ceil(c T)`` (docs/INTERFACES.md)."""
     return [min(T, max(1, int(math.ceil(c * T - 1e-9)))) for c in checkpoints]
 
 
