@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """Real data nobody here wrote: intprim's handwritten demos, seeded 80/20 split, via the CLI.
 
-    python bench/handwritten.py [--data ../shared/datasets/intprim_handwritten] [--seed 0]
+    python bench/handwritten.py [--data DIR] [--seed 0]
 
 Runs `bip-ros train` on 80 files (x observed, y controlled) and `bip-ros evaluate` on the
-other 20, and prints the aggregate metrics. The data is read in place, never copied.
+other 20, and prints the aggregate metrics. The data set (100 files trajectory*.csv) is not
+part of the repository; DIR defaults to shared/datasets/intprim_handwritten next to the
+checkout. It is read in place, never copied.
 """
 import argparse
 import json
@@ -28,6 +30,9 @@ def main() -> None:
     ap.add_argument('--n-basis', default='10')
     args = ap.parse_args()
     files = sorted(args.data.glob('trajectory*.csv'), key=lambda p: int(re.findall(r'\d+', p.name)[0]))
+    if len(files) < 100:
+        sys.exit(f'handwritten.py: needs the intprim handwritten data set (100 files '
+                 f'trajectory*.csv, not in the repository) in {args.data}; pass --data DIR')
     perm = np.random.default_rng(args.seed).permutation(len(files))
     train = [str(files[i]) for i in perm[:80]]
     test = [str(files[i]) for i in perm[80:]]

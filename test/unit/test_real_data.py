@@ -1,7 +1,9 @@
 """Real data that nobody on this project wrote: intprim's handwritten demonstrations.
 
-Read in place from ../shared/datasets (never copied into the project). x (column 0) is
-observed, y (column 1) controlled; train on a seeded 80, evaluate on the other 20.
+The 100 files ``trajectory*.csv`` are not part of the repository; they are read in place from
+``shared/datasets/intprim_handwritten`` next to the checkout, and the test skips when that
+folder is absent. x (column 0) is observed, y (column 1) controlled; train on a seeded 80,
+evaluate on the other 20.
 """
 import re
 from pathlib import Path
@@ -20,7 +22,9 @@ def load_all():
     return [np.loadtxt(f, delimiter=',') for f in files]
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason=f'{DATA} not present')
+@pytest.mark.skipif(not DATA.is_dir(),
+                    reason='needs the intprim handwritten data set (not in the repository): '
+                           f'{DATA} is absent')
 def test_handwritten_split_80_20_beats_the_prior_mean():
     demos = load_all()
     assert len(demos) == 100
