@@ -1,0 +1,262 @@
+"""``report.md``: the report's text, written from the experiment and its typed results."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from bip_ros.experiment.claims import HOLDS
+from bip_ros.experiment.evidence import evidence, fmt as _fmt
+from bip_ros.experiment.settings import (PERIOD_LABEL, PERIODS, SIGNIFICANCE, SPEEDS,
+                                         STATIC_SPEED, TTC_THRESHOLD_M2, TTC_THRESHOLD_MPA2,
+                                         TTC_WINDOW_S)
+
+__all__ = ['render_markdown']
+
+
+def _ttc_markdown(table) -> list[str]:
+    cols = table['cols']
+    head = '| scenario | ' + ' | '.join(f'Mean ({c}) | Var ({c})' for c in cols) + ' |'
+    lines = [head, '|' + '---|' * (1 + 2 * len(cols))]
+    for r in table['rows']:
+        cells = []
+        for c in cols:
+            cell = table['cells'][(r, c)]
+            m = _fmt(cell['mean'], 4)
+            if cell['best']:
+                m = f'**{m}** ▼'
+            elif cell['not_significant']:
+                m = f'_{m}_ ≈'
+            cells += [m, _fmt(cell['var'], 4)]
+        lines.append(f'| {r} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def _phase_markdown(stats) -> list[str]:
+    lines = ['| group | period end | phase, median [IQR] | phase velocity (1/s), median [IQR] | n |',
+             '|---|---|---|---|---|']
+    for g in (*SPEEDS, 'pause'):
+        if g not in stats:
+            continue
+        for p in PERIODS:
+            d = stats[g][p]
+
+            def q(x, dig):
+                a, b, c = np.percentile(x, [25, 50, 75])
+                return f'{b:.{dig}f} [{a:.{dig}f}, {c:.{dig}f}]'
+            lines.append(f'| {g} | {PERIOD_LABEL[p]} | {q(d["phase"], 2)} | '
+                         f'{q(d["phase_velocity"], 3)} | {d["phase"].size} |')
+    return lines
+
+
+
+def _graph_markdown(gi: dict) -> list[str]:
+    st = gi['stats']
+    n = gi['n_interactions']
+    per = np.array([s['wall_s'] for s in st]) if st else np.zeros(1)
+    gaps = max((s['max_hand_gap_s'] for s in st), default=float('nan'))
+    delay = np.array([s['start_delay_s'] for s in st]) if st else np.zeros(1)
+    lim = (f' **Limited** to the first {n} of the {gi["n_scenarios"]} BIP + pause scenarios '
+           '(`--graph-limit`): groups that are missing make their claims "not testable".'
+           if gi.get('limit') else '')
+    bad = {k: v for k, v in gi['exit_codes'].items() if v not in (0, None)}
+    return [
+        f'- **Runner: the ROS node graph.** The {n} BIP/pause interactions ran one after the '
+        f'other through one running graph ({", ".join(gi["nodes"])} as processes, '
+        f'`--graph-backend {gi["backend"]}`, ROS_DOMAIN_ID {gi["domain_id"]}; start-up '
+        f'{gi["startup_s"]:.1f} s, {per.mean():.1f} s per interaction, '
+        f'{gi["elapsed_s"]:.0f} s in all). Per interaction: `/bip_node/reset`, wait for the '
+        f"robot at rest, sim_partner's `scenario` parameter set to the exact partner of the "
+        f'core path (same participant parameters, speed, goal, pause and seed), '
+        f'`/bip_node/start` at its go signal (median {np.median(delay) * 1e3:.0f} ms late), '
+        f'then 10 s of `/human/right_hand`, `/bip/phase`, `/bip/trajectory`, `/pam/reference` '
+        f'and `/pam/state` from the monitor. The hand is resampled onto the 30 Hz grid of the '
+        f'core path (largest gap between received hand samples {gaps * 1e3:.0f} ms); the '
+        f'phase rows are the `/bip/phase` messages, the inference steps the '
+        f'`/bip/trajectory` messages. The model is the one trained above (`graph/model.npz`); '
+        f"bip_node's filter noise, 3 Hz re-plans and 0.1 s steps match the core path, while "
+        f'the smoother node also rate-limits (`max_rate_fraction`). The static scenarios '
+        f'are open loop (no BIP) and stay on the core simulator. Shutdown: '
+        f'{"clean" if not bad else "exit codes " + json.dumps(bad)}; logs: `graph/logs`.'
+        + lim]
+
+
+def _command(summary: dict, gi: dict | None) -> str:
+    """The command line that regenerates this report."""
+    return 'bip-ros report --out DIR' + (' --quick' if summary['quick'] else '') + \
+        (f' --seed {summary["seed"]}' if summary['seed'] else '') + \
+        ((' --graph' + (f' --graph-backend {gi["backend"]}' if gi['backend'] != 'sim' else '')
+          + (f' --graph-limit {gi["limit"]}' if gi['limit'] else '')) if gi else '')
+
+
+def _header(summary: dict, gi: dict | None, elapsed: float) -> list[str]:
+    return [f'# BIP handshake experiment in simulation{" (quick protocol)" if summary["quick"] else ""}',
+            '',
+            f'Regenerate with `{_command(summary, gi)}`; this run took **{elapsed:.1f} s** of '
+            f'wall time ('
+            + ', '.join(f'{k} {v:.1f} s' for k, v in summary['timings_s'].items()) + ').',
+            '']
+
+
+def _protocol(summary: dict, exp, n_test: int) -> list[str]:
+    size, gi, muscles, model = exp.size, exp.graph, exp.sim.muscles, exp.model
+    return [
+        '## Protocol',
+        '',
+        f'- Training: {summary["n_training_demos"]} demonstrations ({size.n_trajectories} '
+        f'open-loop trajectories x {size.n_train_participants} participants x '
+        f'{size.n_train_repetitions} repetitions, {size.duration_s:g} s each, 30 Hz); model: '
+        f'{model.n_dof} DoFs (hand x/y/z observed, {muscles.n} measured muscle '
+        f'pressures controlled), state dimension {model.state_dim}.',
+        f'- Test: {size.n_trained} training participants (T) + {size.n_new} new ones (NT), '
+        f'{size.n_repetitions} repetition(s) each of BIP at fast/normal/slow/none and of 4 static '
+        f'open-loop trajectories to new end points: **{n_test} test interactions**. In the '
+        f'static scenarios the human follows the robot at {STATIC_SPEED} speed (the paper gives '
+        'the speeds only for the BIP scenarios).',
+        f'- Artificial pause: one normal-speed BIP interaction per participant with a '
+        f'{size.pause_s:g} s pause before the reaction ({summary["n_pause_interactions"]} '
+        'interactions, not counted above; same participants, end points and seeds as the '
+        'first normal repetition).',
+        ('- Closed loop of the core path (`bip_ros.sim.closed_loop.BipPolicy`; in this run '
+         'bip_node, smoother and pam_driver do the same, next item): ' if gi else
+         '- Closed loop (`bip_ros.sim.closed_loop.BipPolicy`): ') + 'every 30 Hz hand sample '
+        'into the filter, a trajectory from the current phase to 1 re-planned at 3 Hz (0.1 s '
+        'steps), sampled and alpha-beta smoothed (alpha 0.5, beta 0.1) at 10 Hz, clamped to the '
+        'muscle limits, tracked by the 500 Hz PID and plant. Filter phase-acceleration noise '
+        f'{summary["phase_accel_noise"]:g} 1/s^3.',
+        *(_graph_markdown(gi) if gi else []),
+        '']
+
+
+def _ttc_section(summary: dict, table: dict) -> list[str]:
+    return [
+        '## 1. Time-to-Completion (Table I)',
+        '',
+        f'TTC: start of the first {TTC_WINDOW_S:g} s window in which the variance of every DoF '
+        f'is below its threshold, as a ratio of the trajectory length (lower is better), '
+        f'counted from the first window in which something moves (read literally, the still '
+        f'window before the human reacts would end every static interaction at 0). '
+        f'**Interpretation of the thresholds:** the paper\'s "0.001 m for the human and 0.001 '
+        f'MPa for the robot" are read as thresholds on the *variance* of each DoF in those units, '
+        f'i.e. {TTC_THRESHOLD_M2:g} m^2 for each hand coordinate and {TTC_THRESHOLD_MPA2:g} MPa^2 '
+        f'for each measured muscle pressure (std about 3.2 cm and 32 kPa). Robot DoFs are the '
+        f'measured pressures interpolated onto the 30 Hz hand time base. Interactions that never '
+        f'complete count as 1.0: {summary["ttc_incomplete"]} of them.',
+        '',
+        *_ttc_markdown(table),
+        '',
+        f'**bold ▼**: smallest mean in the column; _italic_ ≈: not significantly different from '
+        f'it (two-sided Mann-Whitney U, p >= {SIGNIFICANCE}); variances are sample variances. '
+        f'Rows BIP (x) pool the interactions at speed x; Static (k) is the k-th new end point. '
+        f'Box plot: ![TTC](ttc.png)',
+        '']
+
+
+def _phase_section(stats: dict) -> list[str]:
+    return [
+        '## 2. Phase and phase velocity at the period ends',
+        '',
+        'Periods from the simulated partner: before move = start to the reach onset, moving = '
+        'onset to the planned end of the minimum-jerk reach, after move = to the end of the '
+        'interaction. With no movement there are no periods; the normal speed\'s median period '
+        'ends are used. The values are the filter state after the last hand sample at or before '
+        'each period end.',
+        '',
+        *_phase_markdown(stats),
+        '',
+        '![phase and phase velocity per period, one interaction per speed](phase_periods.png)',
+        '',
+        '![distributions over all interactions; pause case](phase_distributions.png)',
+        '']
+
+
+def _trajectory_section(muscle_name: str) -> list[str]:
+    return [
+        '## 3. Predicted pressure trajectories',
+        '',
+        f'Muscle {muscle_name} (largest spread of the final BIP references '
+        f'over the participants\' end points). Blue: the trajectory of the 17th inference step '
+        f'(about 50 % of the interaction at 3 Hz), or of the first step at phase >= 0.5 when '
+        f'that is earlier (here the phase is near 1 by the 17th step, 5.3 s); red: up to 15 '
+        f'previous ones; gray: measured '
+        f'pressure; orange: human hand x. Top: normal speed; middle: the fast interaction with '
+        f'the nearest end point; bottom: the fast interaction with the most different end point.',
+        '',
+        '![predicted trajectory](predicted_trajectory.png)',
+        '']
+
+
+def _correlation_section(corr: dict) -> list[str]:
+    return [
+        '## 4. Correlations',
+        '',
+        f'Mean |Pearson r| between the 27 measured pressures and the hand x/y/z per interaction, '
+        f'averaged over {corr["n_static"]} static and {corr["n_bip"]} BIP (fast/normal/slow) '
+        f'interactions (|r| is averaged because the sign depends on the end point). The '
+        f'histogram uses muscle **{corr["muscle_name"]}**: the static scenarios leave it '
+        f'un-actuated in {corr["muscle_static_constant"]} of {corr["n_static_total"]} '
+        f'interactions (those enter the static histogram) while training actuates it. '
+        + (f'Muscles constant in every training trajectory: {", ".join(corr["never_trained"])}.'
+           if corr['never_trained'] else
+           'No muscle is constant in every training trajectory (each trajectory keeps 6 '
+           'random muscles at rest), so the paper\'s "un-actuated" muscle is taken as '
+           'un-actuated in the static scenarios, as in the paper\'s histogram.'),
+        '',
+        '![correlations](correlations.png)',
+        '',
+        '![sliding-window correlation histogram](correlation_histogram.png)',
+        '']
+
+
+def _hand_section() -> list[str]:
+    return [
+        '## 5. Hand position and velocity',
+        '',
+        'Mean ± std over the BIP (fast/normal/slow) and static interactions; velocity from a '
+        'Savitzky-Golay derivative (9 samples, order 2).',
+        '',
+        '![hand distributions](hand_distributions.png)',
+        '']
+
+
+def _claims_section(claims) -> list[str]:
+    held = sum(c.verdict == HOLDS for c in claims)
+    lines = [f'## 6. The paper\'s claims in simulation ({held} of {len(claims)} hold)',
+             '',
+             'Verdicts are computed from this run\'s data with the stated criteria.',
+             '',
+             '| # | claim | figure | verdict | evidence |',
+             '|---|---|---|---|---|']
+    for i, c in enumerate(claims, 1):
+        esc = lambda x: x.replace('|', '\\|')  # noqa: E731 - keep the table's columns
+        lines.append(f'| {i} | {esc(c.statement)} | {c.figure} | **{c.verdict}** | '
+                     f'{esc(evidence(c))} |')
+    return lines
+
+
+def _notes(gi: dict | None) -> list[str]:
+    return ['', '## Notes', '',
+            '- Everything is simulated: partner (`sim.partner`), arm (`sim.robot`), valves and '
+            'muscles (`sim.plant`), driver PID (`control.pid`). Numbers describe the simulation, '
+            'not the paper\'s robot.',
+            ('- BIP interactions ran through the ROS node graph (`--graph`, see above); the '
+             'static ones on the core simulator.' if gi else
+             '- BIP interactions ran on the core simulator (`sim.closed_loop.BipPolicy`); '
+             '`--graph` runs them through the ROS node graph.'),
+            '- Raw numbers: `report.json`.', '']
+
+
+def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float) -> str:
+    """The whole ``report.md`` of one run (``exp``: ``run.Experiment``; ``analysis``:
+    ``report.Analysis``)."""
+    a = analysis
+    lines = [*_header(summary, exp.graph, elapsed),
+             *_protocol(summary, exp, n_test),
+             *_ttc_section(summary, a.table),
+             *_phase_section(a.stats),
+             *_trajectory_section(exp.sim.muscles.names[a.trajectory_muscle]),
+             *_correlation_section(a.corr),
+             *_hand_section(),
+             *_claims_section(a.claims),
+             *_notes(exp.graph)]
+    return '\n'.join(lines)

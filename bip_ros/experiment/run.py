@@ -1,0 +1,177 @@
+"""Run the simulated experiment: train the model, run the static and the BIP / pause test
+interactions (on the core simulator, or the BIP ones through the node graph), and collect
+them as ``Interaction`` objects with their Time-to-Completion."""
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from bip_ros.experiment.interactions import Interaction, recording_array
+from bip_ros.experiment.settings import RATE_HZ, SPEEDS, STATIC_SPEED, ProtocolSize
+from bip_ros.experiment.statistics import ttc
+
+__all__ = ['Experiment', 'BipRun', 'run_experiment', 'training_demos', 'train_model', 'run_static',
+           'bip_scenarios', 'run_bip_core', 'run_bip_through_graph', 'collect_interactions']
+
+
+@dataclass
+class Experiment:
+    """Everything one run produced."""
+
+    size: ProtocolSize
+    seed: int
+    sim: object                       # protocol.Simulator
+    model: object                     # BipModel
+    demos: list                       # training Recordings
+    items: list[Interaction]
+    timings: dict[str, float]         # stage -> seconds, in run order
+    phase_accel_noise: float
+    graph: dict | None                # graph facts when the BIP part ran through the graph
+
+
+@dataclass
+class BipRun:
+    """The BIP / pause interactions of one run."""
+
+    recs: list
+    histories: list
+    graph: dict | None = None
+
+
+@contextmanager
+def _timed(timings: dict, key: str):
+    t = time.perf_counter()
+    yield
+    timings[key] = time.perf_counter() - t
+
+
+def training_demos(size: ProtocolSize, seed: int, sim) -> list:
+    """The simulated training demonstrations (open-loop robot, the human follows)."""
+    from bip_ros.sim.protocol import training_set
+    return training_set(seed=seed, n_trajectories=size.n_trajectories,
+                        n_participants=size.n_train_participants,
+                        n_repetitions=size.n_train_repetitions, duration_s=size.duration_s,
+                        sim=sim)
+
+
+def train_model(demos: list, seed: int, sim):
+    """The ``BipModel`` of ``demos``: hand x/y/z observed, the measured pressures controlled."""
+    from bip_ros.core.model import BipModel
+    names = ['hand_x', 'hand_y', 'hand_z', *sim.muscles.names]
+    model = BipModel.train([recording_array(d) for d in demos], slice(0, 3), dof_names=names,
+                           units=['m'] * 3 + ['Pa'] * sim.muscles.n, sample_rate_hz=RATE_HZ,
+                           info={'source': 'bip-ros report', 'seed': seed})
+    return model
+
+
+def run_static(size: ProtocolSize, seed: int, sim) -> list:
+    """The static open-loop test interactions (4 new end points, the human follows)."""
+    from bip_ros.sim.protocol import static_test_set
+    return static_test_set(seed=seed, n_trained=size.n_trained, n_new=size.n_new,
+                           speeds=(STATIC_SPEED,) * 4, n_repetitions=size.n_repetitions,
+                           duration_s=size.duration_s, sim=sim)
+
+
+def bip_scenarios(size: ProtocolSize, seed: int) -> tuple[list, list]:
+    """``(BIP (partner, info) pairs at every speed, pause pairs)``."""
+    from bip_ros.sim.protocol import bip_test_partners
+    bip = bip_test_partners(seed=seed, n_trained=size.n_trained, n_new=size.n_new,
+                            speeds=SPEEDS, n_repetitions=size.n_repetitions)
+    pause = bip_test_partners(seed=seed, n_trained=size.n_trained, n_new=size.n_new,
+                              speeds=('normal',), n_repetitions=1, pause_s=size.pause_s)
+    return bip, pause
+
+
+def run_bip_core(model, sim, partners: list, infos: list, duration_s: float, q: float,
+                 seed: int) -> BipRun:
+    """The BIP interactions on the core simulator (``sim.closed_loop.BipPolicy``)."""
+    from bip_ros.core.filter import FilterConfig
+    from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig
+    from bip_ros.sim.protocol import run_interactions
+    policies = [BipPolicy(model, sim.muscles, BipPolicyConfig(filter=FilterConfig(
+        phase_accel_noise=q, max_rollout_samples=300))) for _ in partners]
+    recs = run_interactions(partners, policies, duration_s, sim=sim, seed=seed + 2, infos=infos)
+    return BipRun(recs, [pol.history for pol in policies])
+
+
+def run_bip_through_graph(model, sim, partners: list, infos: list, duration_s: float, q: float,
+                          seed: int, backend: str, out: Path, log=None) -> BipRun:
+    """The BIP interactions through one running node graph (``graph_runner``)."""
+    from bip_ros.experiment.graph_runner import GraphReportOptions, run_bip_graph
+    gdir = out / 'graph'
+    gdir.mkdir(parents=True, exist_ok=True)
+    model_path = model.save(gdir / 'model.npz')
+    res = run_bip_graph(model_path, partners, infos, duration_s, q, sim.muscles, gdir / 'logs',
+                        seed=seed, options=GraphReportOptions(backend=backend), log=log)
+    return BipRun(res['recs'], res['histories'], {**res['info'], 'stats': res['stats']})
+
+
+def collect_interactions(static: list, bip: BipRun, partners: list,
+                         n_bip: int) -> list[Interaction]:
+    """Static then BIP then pause ``Interaction``s (the first ``n_bip`` of ``bip`` are BIP)."""
+    items: list[Interaction] = []
+    for rec in static:
+        k = int(rec.info['trajectory_id'][1:])
+        items.append(Interaction('static', f'Static ({k})', rec.info['speed'],
+                                 rec.info['participant'],
+                                 rec.info['trained_participant'] == 'true', rec))
+    for j, (rec, partner, hist) in enumerate(zip(bip.recs, partners, bip.histories)):
+        kind = 'pause' if j >= n_bip else 'bip'
+        speed = rec.info['speed']
+        items.append(Interaction(kind, f'BIP ({speed})' if kind == 'bip' else 'BIP (pause)',
+                                 speed, rec.info['participant'],
+                                 rec.info['trained_participant'] == 'true', rec,
+                                 history=hist, onset=partner.onset_time,
+                                 end=partner.end_time,
+                                 goal=None if partner.goal is None else partner.goal.copy()))
+    return items
+
+
+def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | None,
+                   log=None, graph: dict | None = None, out: Path | None = None) -> Experiment:
+    """Train, run the static and BIP tests; ``graph`` (``{'backend', 'limit'}``) runs the BIP
+    and pause interactions through the node graph, ``limit`` keeping only the first ones
+    (bip then pause order)."""
+    from bip_ros.sim.closed_loop import DEFAULT_PHASE_ACCEL_NOISE
+    from bip_ros.sim.protocol import Simulator
+
+    say = log or (lambda m: None)
+    timings: dict[str, float] = {}
+    with _timed(timings, 'training set'):
+        sim = Simulator.load(seed)
+        demos = training_demos(size, seed, sim)
+    say(f'  {len(demos)} training demonstrations ({timings["training set"]:.1f} s)')
+    with _timed(timings, 'training'):
+        model = train_model(demos, seed, sim)
+    say(f'  model: {model.n_demos} demos, state dimension {model.state_dim} '
+        f'({timings["training"]:.1f} s)')
+    with _timed(timings, 'static tests'):
+        static = run_static(size, seed, sim)
+    say(f'  {len(static)} static interactions ({timings["static tests"]:.1f} s)')
+
+    q = DEFAULT_PHASE_ACCEL_NOISE if phase_accel_noise is None else phase_accel_noise
+    bip, pause = bip_scenarios(size, seed)
+    pairs = bip + pause
+    if graph is not None and graph.get('limit'):
+        pairs = pairs[:int(graph['limit'])]
+    partners, infos = [p for p, _ in pairs], [dict(i) for _, i in pairs]
+    n_bip = min(len(bip), len(pairs))
+    key = 'BIP tests' if graph is None else 'BIP tests (graph)'
+    with _timed(timings, key):
+        if graph is None:
+            run = run_bip_core(model, sim, partners, infos, size.duration_s, q, seed)
+        else:
+            say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions through the node '
+                f'graph (~12 s each)')
+            run = run_bip_through_graph(model, sim, partners, infos, size.duration_s, q, seed,
+                                        graph.get('backend', 'sim'),
+                                        Path(out if out is not None else '.'), log)
+            run.graph.update(limit=graph.get('limit'), n_scenarios=len(bip) + len(pause))
+    say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions ({timings[key]:.1f} s)')
+    with _timed(timings, 'TTC'):
+        items = collect_interactions(static, run, partners, n_bip)
+        for it in items:
+            it.ttc = ttc(it.rec)
+    return Experiment(size, seed, sim, model, demos, items, timings, q, run.graph)
