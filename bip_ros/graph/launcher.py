@@ -609,13 +609,13 @@ def _print_summary(s: dict, exits: dict, out: Path, files: list[Path]) -> None:
 
 
 def cmd_handshake(args) -> int:
-    from bip_ros.cli import CliError
+    from bip_ros.graph.errors import GraphError
     if not (0 < args.duration <= 3600):
-        raise CliError(f'--duration must lie in (0, 3600] s, got {args.duration}')
+        raise GraphError(f'--duration must lie in (0, 3600] s, got {args.duration}')
     if args.replay and not Path(args.replay).is_dir():
-        raise CliError(f'{args.replay}: no such bag directory')
+        raise GraphError(f'{args.replay}: no such bag directory')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise CliError(f'--domain-id must lie in 0..232, got {args.domain_id}')
+        raise GraphError(f'--domain-id must lie in 0..232, got {args.domain_id}')
     out = Path(args.out)
     opts = RunOptions(duration_s=args.duration, replay=args.replay, domain_id=args.domain_id,
                       model=args.model, speed=args.speed, publish_rate_hz=args.publish_rate,
@@ -628,7 +628,7 @@ def cmd_handshake(args) -> int:
     try:
         g, mon = start_graph(opts)
     except RuntimeError as exc:
-        raise CliError(str(exc)) from None
+        raise GraphError(str(exc)) from None
     t0 = time.time()
     print(f'running {args.duration:g} s on domain {g.domain_id}, driven by '
           f'{"replay of " + args.replay if args.replay else "sim_partner (" + args.speed + ")"}'

@@ -6,7 +6,8 @@ import pytest
 
 from bip_ros.cli import main
 from bip_ros.core.model import BipModel
-from bip_ros.experiment.report import CLAIMS, recording_array
+from bip_ros.experiment.claims import CLAIMS
+from bip_ros.experiment.interactions import recording_array
 from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig
 from bip_ros.sim.partner import Partner
 from bip_ros.sim.protocol import Simulator, bip_test_partners, run_interaction, training_set

@@ -1,0 +1,48 @@
+"""``bip-ros handshake``: run the whole node graph headless and report.
+
+The run itself is ``bip_ros.graph.launcher`` (start the graph and the monitor, run for
+``--duration``, write plots and ``summary.json``); this module owns the options.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from bip_ros.cli.errors import CliError
+
+__all__ = ['add_parser', 'cmd_handshake']
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser('handshake', help='run the whole node graph headless and report',
+                       description='``bip-ros handshake``: the whole node graph, headless, '
+                                   'against the simulated plant.')
+    p.add_argument('--duration', type=float, default=15.0, help='seconds to run (default 15)')
+    p.add_argument('--replay', metavar='BAG', help='drive the graph with a bag\'s hand stream '
+                   'instead of sim_partner')
+    p.add_argument('--out', default='out/handshake', help='folder for plots and summary.json')
+    p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default random)')
+    p.add_argument('--model', default=None, help='BIP model (default: the bundled one)')
+    p.add_argument('--speed', default='normal', choices=('fast', 'normal', 'slow', 'none'),
+                   help='sim_partner speed')
+    p.add_argument('--publish-rate', type=float, default=3.0, help='/bip/trajectory Hz')
+    p.add_argument('--per-observation', action='store_true',
+                   help='publish /bip/trajectory after every hand observation')
+    p.add_argument('--backend', choices=('sim', 'internal'), default='sim',
+                   help='sim: the sim_plant node over DDS (default); internal: the plant '
+                        'inside pam_driver (one process and two 500 Hz streams fewer)')
+    p.set_defaults(func=cmd_handshake)
+
+
+def _check(args) -> None:
+    if not (0 < args.duration <= 3600):
+        raise CliError(f'--duration must lie in (0, 3600] s, got {args.duration}')
+    if args.replay and not Path(args.replay).is_dir():
+        raise CliError(f'{args.replay}: no such bag directory')
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise CliError(f'--domain-id must lie in 0..232, got {args.domain_id}')
+
+
+def cmd_handshake(args) -> int:
+    _check(args)
+    from bip_ros.graph.launcher import cmd_handshake as run_handshake
+    return run_handshake(args)
