@@ -188,7 +188,8 @@ def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, res
                   log=None) -> GraphScenarioRun:
     """Start the graph (``run``: ``launcher.RunOptions``) and run each ``(partner description,
     label)`` one after the other; see the module doc. ``convert(index, window)`` turns scenario
-    ``index``'s window into a value and a problem (None when usable); ``describe(value)`` makes the per-scenario log line."""
+    ``index``'s window into a value and a problem (None when usable); ``describe(value)``
+    makes the per-scenario log line."""
     from bip_ros.graph.launcher import start_graph
 
     timing = timing or ScenarioTiming()
@@ -212,7 +213,7 @@ def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, res
             t_i = time.perf_counter()
             tag = f'{j + 1}/{len(scenarios)} {label}'
             value, st = _one_scenario(
-                g, mon, cl, lambda t0: json.dumps({'partner': partner, 'start_time': t0}),
+                g, mon, cl, lambda t0, p=partner: json.dumps({'partner': p, 'start_time': t0}),
                 duration_s, rest, names, timing, lambda w, j=j: convert(j, w), tag,
                 f'{j + 1} ({label})', say)
             st['wall_s'] = time.perf_counter() - t_i
