@@ -33,7 +33,7 @@ from bip_ros.control.limits import PressureLimiter, clamp_valve
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.pid import PidController, PidGains
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
-from bip_ros.control.valve_io import LoopbackValveIO, ValveIO, ValveIOError
+from bip_ros.control.valve_io import ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetyState, SafetySupervisor
 from bip_ros.params import ConfigError
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
@@ -42,6 +42,7 @@ from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.inputs import DropLog, joint_values
 from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, require, run
+from bip_ros.sim.loopback_io import LoopbackValveIO
 from bip_ros.sim.plant import PlantParams
 
 BACKENDS = ('sim', 'internal', 'hardware')
