@@ -5,6 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .timeseries import resample
+
 
 @dataclass
 class Recording:
@@ -48,8 +50,6 @@ class Recording:
         the same convention as :func:`bip_ros.io.bags.load_demonstration`. Samples where the
         hand is NaN (tracking dropouts) are interpolated over.
         """
-        from .bags import resample
-
         if controlled not in ('state', 'reference'):
             raise ValueError(f"controlled must be 'state' or 'reference', got {controlled!r}")
         t_c, x_c = (self.state_t, self.state) if controlled == 'state' else \

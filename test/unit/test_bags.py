@@ -1,4 +1,6 @@
-"""bip_ros.io.bags: round trips through rosbags and mcap, metadata, damaged bags, resampling."""
+"""bip_ros.io.bags: round trips through rosbags and mcap, metadata, damaged bags, loading.
+
+Resampling is tested in test_timeseries.py."""
 from __future__ import annotations
 
 import shutil
@@ -13,7 +15,7 @@ from hypothesis import strategies as st
 
 from bip_ros.io import bags
 from bip_ros.io.bags import (BagError, BagRecoveryWarning, find_bags, load_demonstration,
-                             read_recording, read_streams, resample, write_recording)
+                             read_recording, read_streams, write_recording)
 from bip_ros.io.recording import Recording
 
 START_NS = 1_700_000_000_123_456_789
@@ -164,7 +166,7 @@ def test_refuses_to_overwrite_and_leaves_no_temp(tmp_path, written):
 
 def test_crash_while_writing_leaves_nothing_under_final_name(tmp_path, monkeypatch):
     rec = make_recording(duration=1.0)
-    store = bags._typestore()
+    store = bags.typestore()
     real = type(store).serialize_cdr
     calls = {'n': 0}
 
@@ -344,7 +346,7 @@ def _write_custom_bag(path: Path, topics, messages):
     """A bag written directly with rosbags: topics [(name, type)], messages [(i, ns, msg)]."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    store = bags._typestore()
+    store = bags.typestore()
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conns = [writer.add_connection(name, msgtype, typestore=store)
                  for name, msgtype in topics]
@@ -366,7 +368,7 @@ def _joint_state(store, ns, names, position):
 
 
 def test_over_long_cdr_buffers_are_refused(tmp_path):
-    store = bags._typestore()
+    store = bags.typestore()
     names = ['a', 'b']
     msgs = []
     for k in range(5):
@@ -383,7 +385,7 @@ def test_over_long_cdr_buffers_are_refused(tmp_path):
 
 
 def test_read_streams_pose_point_and_joint_state(tmp_path):
-    store = bags._typestore()
+    store = bags.typestore()
     T = store.types
     msgs = []
     for k in range(20):
@@ -412,69 +414,11 @@ def test_read_streams_pose_point_and_joint_state(tmp_path):
 
 
 def test_unsupported_type_is_refused(tmp_path):
-    store = bags._typestore()
+    store = bags.typestore()
     msgs = [(0, 10**9 + k, store.types['std_msgs/msg/Float64'](data=float(k))) for k in range(3)]
     _write_custom_bag(tmp_path / 'b', [('/f', 'std_msgs/msg/Float64')], msgs)
     with pytest.raises(BagError, match='std_msgs/msg/Float64'):
         read_streams(tmp_path / 'b', ['/f'])
-
-
-# -------------------------------------------------------------------------------- resampling
-
-def test_resample_linear_signals_exactly():
-    rng = np.random.default_rng(3)
-    ta = np.sort(rng.uniform(0.0, 5.0, 200))
-    tb = np.sort(rng.uniform(0.5, 6.0, 300))
-    a = np.column_stack([2 * ta + 1, -ta])
-    b = (3 * tb - 2)[:, None]
-    t, out = resample({'a': (ta, a), 'b': (tb, b, ['b'])}, 20.0)
-    assert t[0] >= max(ta[0], tb[0]) - 1e-12 and t[-1] <= min(ta[-1], tb[-1]) + 1e-12
-    np.testing.assert_allclose(np.diff(t), 0.05, atol=1e-12)
-    assert min(ta[-1], tb[-1]) - t[-1] < 0.05
-    np.testing.assert_allclose(out['a'], np.column_stack([2 * t + 1, -t]), atol=1e-9)
-    np.testing.assert_allclose(out['b'][:, 0], 3 * t - 2, atol=1e-9)
-
-
-@settings(max_examples=30, deadline=None, derandomize=True)
-@given(seed=st.integers(0, 2**31), rate=st.floats(1.0, 200.0),
-       slope=st.floats(-1e3, 1e3), offset=st.floats(-1e5, 1e5))
-def test_resample_reproduces_any_linear_signal(seed, rate, slope, offset):
-    rng = np.random.default_rng(seed)
-    ta = np.concatenate([[0.0, 3.0], rng.uniform(0.0, 3.0, 50)])  # unsorted on purpose
-    tb = np.concatenate([[0.2, 2.5], rng.uniform(0.2, 2.5, 80)])
-    t, out = resample({'a': (ta, slope * ta + offset), 'b': (tb, -tb)}, rate)
-    assert t[0] >= 0.2 - 1e-9 and t[-1] <= 2.5 + 1e-9
-    assert np.all(np.diff(t) > 0)
-    np.testing.assert_allclose(out['a'][:, 0], slope * t + offset, atol=1e-6 * (1 + abs(offset)))
-    np.testing.assert_allclose(out['b'][:, 0], -t, atol=1e-9)
-
-
-def test_resample_sorts_and_drops_duplicate_stamps():
-    t = np.array([0.0, 0.2, 0.1, 0.3, 0.3, 0.4, 0.5])
-    x = np.array([0.0, 2.0, 1.0, 3.0, 99.0, 4.0, 5.0])
-    base, out = resample({'x': (t, x)}, 10.0)
-    np.testing.assert_allclose(base, [0, 0.1, 0.2, 0.3, 0.4, 0.5], atol=1e-12)
-    np.testing.assert_allclose(out['x'][:, 0], [0, 1, 2, 3, 4, 5], atol=1e-9)
-
-
-def test_resample_anchors_on_reference_stamps():
-    ta = 0.013 + np.arange(100) / 30.0
-    tb = 0.1 + np.arange(1000) / 100.0                  # starts after the reference
-    base, _ = resample({'hand': (ta, ta), 'state': (tb, tb)}, 30.0, reference='hand')
-    np.testing.assert_allclose(base, ta[ta >= 0.1], atol=1e-12)
-
-
-@pytest.mark.parametrize('streams, rate, match', [
-    ({}, 30.0, 'no streams'),
-    ({'a': (np.arange(3.0), np.arange(3.0))}, 0.0, 'positive'),
-    ({'a': (np.arange(3.0), np.arange(3.0))}, float('nan'), 'positive'),
-    ({'a': (np.zeros(3), np.arange(3.0))}, 10.0, 'fewer than 2'),
-    ({'a': (np.arange(3.0), np.arange(3.0)),
-      'b': (np.arange(3.0) + 10, np.arange(3.0))}, 10.0, 'do not overlap'),
-])
-def test_resample_rejects(streams, rate, match):
-    with pytest.raises(BagError, match=match):
-        resample(streams, rate)
 
 
 def test_load_demonstration_columns_and_values(tmp_path):
@@ -530,7 +474,7 @@ def test_io_modules_do_not_import_rclpy():
     import subprocess
     import sys
     code = ('import sys, bip_ros.io.bags, bip_ros.io.csv_data, bip_ros.io.recording; '
-            'bip_ros.io.bags._typestore(); import mcap.reader, mcap_ros2.decoder; '
+            'bip_ros.io.bags.typestore(); import mcap.reader, mcap_ros2.decoder; '
             'sys.exit(int("rclpy" in sys.modules))')
     root = Path(__file__).resolve().parents[2]
     result = subprocess.run([sys.executable, '-c', code], cwd=root, capture_output=True)

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from bip_ros.io.bags import ChunkedBagWriter, _qos
+from bip_ros.io.bags import ChunkedBagWriter, offered_qos
 from bip_ros.ros.declare import declare
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.runtime import StartupError, run
@@ -109,7 +109,7 @@ class Recorder(Node):
                   for k in ('participant', 'trajectory_id', 'repetition', 'speed')}
         try:
             writer = ChunkedBagWriter(path, custom, int(self.chunk_size), flush=True).open()
-            self.conns = {t: writer.add_connection(t, ty, _qos(t in RELIABLE_TOPICS, 10))
+            self.conns = {t: writer.add_connection(t, ty, offered_qos(t in RELIABLE_TOPICS, 10))
                           for t, ty in zip(self.topics, self.types)}
         except Exception as exc:  # noqa: BLE001 - report in one line
             resp.success, resp.message = False, f'{path}: {exc}'
