@@ -22,7 +22,7 @@ import numpy as np
 import os, sys  # noqa: E401 - run from a checkout without install
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from bip_ros.graph.launcher import RunOptions, start_graph, summarize
+from bip_ros.graph.handshake import RunOptions, start_graph, summarize
 
 
 def bare_loop(stop: threading.Event, period: float = 0.002) -> np.ndarray:

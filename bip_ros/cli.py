@@ -223,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for add in SUBCOMMANDS:
         add(sub)
-    for module in ('bip_ros.sim.cli', 'bip_ros.graph.launcher', 'bip_ros.experiment.report'):
+    for module in ('bip_ros.sim.cli', 'bip_ros.graph.handshake', 'bip_ros.experiment.report'):
         try:
             mod = __import__(module, fromlist=['add_parser'])
         except ModuleNotFoundError as exc:

@@ -190,7 +190,7 @@ def run_bip_graph(model_path: Path, partners: list[Partner], infos: list[dict],
 
     Returns ``{'recs', 'histories', 'stats' (per interaction), 'info' (graph facts)}``.
     """
-    from bip_ros.graph.launcher import RunOptions, start_graph
+    from bip_ros.graph.handshake import RunOptions, start_graph
 
     opts = options or GraphReportOptions()
     say = log or (lambda m: None)

@@ -7,7 +7,7 @@ import pytest
 
 from bip_ros import paths
 from bip_ros.io.bags import find_bags
-from bip_ros.graph.launcher import RunOptions, start_graph, summarize
+from bip_ros.graph.handshake import RunOptions, start_graph, summarize
 
 pytestmark = pytest.mark.graph
 

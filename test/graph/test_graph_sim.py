@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from bip_ros.params import MuscleSet
-from bip_ros.graph.launcher import RunOptions, start_graph, summarize
+from bip_ros.graph.handshake import RunOptions, start_graph, summarize
 
 pytestmark = pytest.mark.graph
 
