@@ -23,4 +23,5 @@ def test_module_does_not_import_rclpy(path):
 
 def test_there_are_modules_to_check():
     names = {p.name for p in FILES}
-    assert {'plant.py', 'pid.py', 'filter.py', 'bags.py'} <= names
+    assert {'plant.py', 'pid.py', 'filter.py', 'write.py', 'read.py', 'recover.py',
+            'timeseries.py', 'loopback_io.py'} <= names
