@@ -26,8 +26,8 @@ from bip_ros.graph.monitor import Monitor
 from bip_ros.graph.plots import plot_from_summary_monitor
 from bip_ros.graph.processes import Graph
 
-__all__ = ['HandshakeError', 'RunOptions', 'start_graph', 'summarize', 'run_handshake',
-           'cmd_handshake', 'add_parser']
+__all__ = ['HandshakeError', 'RunOptions', 'start_graph', 'run_handshake', 'cmd_handshake',
+           'add_parser']
 
 
 class HandshakeError(ValueError):

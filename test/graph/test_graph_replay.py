@@ -6,8 +6,9 @@ import time
 import pytest
 
 from bip_ros import paths
+from bip_ros.graph.analysis import summarize
+from bip_ros.graph.handshake import RunOptions, start_graph
 from bip_ros.io.bags import find_bags
-from bip_ros.graph.handshake import RunOptions, start_graph, summarize
 
 pytestmark = pytest.mark.graph
 

@@ -18,8 +18,9 @@ import warnings
 import numpy as np
 import pytest
 
+from bip_ros.graph.analysis import summarize
+from bip_ros.graph.handshake import RunOptions, start_graph
 from bip_ros.params import MuscleSet
-from bip_ros.graph.handshake import RunOptions, start_graph, summarize
 
 pytestmark = pytest.mark.graph
 
