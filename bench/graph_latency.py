@@ -22,8 +22,8 @@ import numpy as np
 import os, sys  # noqa: E401 - run from a checkout without install
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from bip_ros.graph.analysis import summarize  # noqa: E402
-from bip_ros.graph.handshake import RunOptions, start_graph  # noqa: E402
+from bip_ros.graph.analysis import summarize
+from bip_ros.graph.handshake import RunOptions, start_graph
 
 
 def bare_loop(stop: threading.Event, period: float = 0.002) -> np.ndarray:
