@@ -1,6 +1,6 @@
 """``bip-ros handshake``: run the whole node graph headless and report.
 
-The run itself is ``bip_ros.graph.launcher`` (start the graph and the monitor, run for
+The run itself is ``bip_ros.graph.handshake.run_handshake`` (start the graph and the monitor, run for
 ``--duration``, write plots and ``summary.json``); this module owns the options.
 """
 from __future__ import annotations
@@ -44,5 +44,10 @@ def _check(args) -> None:
 
 def cmd_handshake(args) -> int:
     _check(args)
-    from bip_ros.graph.launcher import cmd_handshake as run_handshake
-    return run_handshake(args)
+    from bip_ros.graph.handshake import RunOptions, run_handshake
+    out = Path(args.out)
+    opts = RunOptions(duration_s=args.duration, replay=args.replay, domain_id=args.domain_id,
+                      model=args.model, speed=args.speed, publish_rate_hz=args.publish_rate,
+                      per_observation=args.per_observation, replay_rate=1.0,
+                      log_dir=str(out / 'logs'), backend=args.backend)
+    return run_handshake(opts, out)

@@ -130,7 +130,7 @@ def run_bip_graph(model_path: Path, partners: list[Partner], infos: list[dict],
 
     Returns ``{'recs', 'histories', 'stats' (per interaction), 'info' (graph facts)}``.
     """
-    from bip_ros.graph.launcher import RunOptions
+    from bip_ros.graph.handshake import RunOptions
     from bip_ros.graph.report_graph import ScenarioTiming, run_scenarios
 
     opts = options or GraphReportOptions()

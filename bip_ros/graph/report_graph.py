@@ -1,6 +1,6 @@
 """``bip-ros report --graph``: scenarios one after the other through one running node graph.
 
-The graph (``launcher.start_graph``) is started once. Per scenario:
+The graph (``graph.handshake.start_graph``) is started once. Per scenario:
 
 1. ``/bip_node/reset`` ends the previous interaction; the smoother glides the robot back to
    rest; we wait until the measured pressures are within ``rest_tol_pa`` of rest;
@@ -14,7 +14,7 @@ The graph (``launcher.start_graph``) is started once. Per scenario:
    scenario it reports a problem for is retried ``retries`` times.
 
 What the windows become (a ``Recording`` and a ``PolicyHistory``) is the experiment's
-business (``bip_ros.experiment.graph_runner``). Imports rclpy (through the launcher).
+business (``bip_ros.experiment.graph_runner``). Imports rclpy (through bip_ros.graph).
 """
 from __future__ import annotations
 
@@ -186,11 +186,11 @@ def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, res
                   names: list, convert: Callable[[int, GraphWindow], tuple[Any, str | None]],
                   timing: ScenarioTiming | None = None, describe=None,
                   log=None) -> GraphScenarioRun:
-    """Start the graph (``run``: ``launcher.RunOptions``) and run each ``(partner description,
-    label)`` one after the other; see the module doc. ``convert(index, window)`` turns scenario
+    """Start the graph (``run``: ``graph.handshake.RunOptions``) and run each
+    ``(partner description, label)`` one after the other; see the module doc. ``convert(index, window)`` turns scenario
     ``index``'s window into a value and a problem (None when usable); ``describe(value)``
     makes the per-scenario log line."""
-    from bip_ros.graph.launcher import start_graph
+    from bip_ros.graph.handshake import start_graph
 
     timing = timing or ScenarioTiming()
     say = log or (lambda m: None)
