@@ -12,44 +12,52 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from bip_ros import paths
-from bip_ros.params import ConfigError, load_params
+from bip_ros.params import ConfigError, load_node
 
 __all__ = ['PidGains', 'PidController']
 
 
 @dataclass(frozen=True)
 class PidGains:
-    """Gains and limits; scalars or per-muscle sequences (broadcast against the muscle count)."""
+    """Gains and limits; scalars or per-muscle sequences (broadcast against the muscle count).
 
-    kp: float | tuple = 1.5
-    ki: float | tuple = 20.0
-    kd: float | tuple = 0.003
-    out_min: float | tuple = 0.0
-    out_max: float | tuple = 700000.0
-    i_limit: float | tuple = 300000.0
-    kff: float | tuple = 1.0
-    rate_hz: float = 500.0
+    No defaults here: the values are the ``pam_driver`` parameters
+    (``bip_ros.params.nodes.pam_driver``), read with :meth:`load` or given to
+    :meth:`from_params`.
+    """
+
+    kp: float | tuple
+    ki: float | tuple
+    kd: float | tuple
+    out_min: float | tuple
+    out_max: float | tuple
+    i_limit: float | tuple
+    kff: float | tuple
+    rate_hz: float
 
     @classmethod
-    def load(cls, path: str | Path | None = None, **overrides) -> 'PidGains':
-        """Read the ``pam_driver`` section of ``config/pam_driver.yaml`` (or ``path``)."""
-        path = Path(path) if path is not None else paths.config_path('pam_driver')
-        raw = load_params(path, 'pam_driver')
-        kw = {}
-        for f in fields(cls):
-            if f.name in raw:
-                val = raw[f.name]
-                kw[f.name] = tuple(val) if isinstance(val, list) else val
+    def from_params(cls, params: dict[str, Any], **overrides) -> 'PidGains':
+        """The gains among ``params`` (pam_driver parameter names; others are ignored)."""
+        kw = {f.name: params[f.name] for f in fields(cls) if f.name in params}
         kw.update(overrides)
+        missing = [f.name for f in fields(cls) if f.name not in kw]
+        if missing:
+            raise ConfigError(f'PID gains: missing {", ".join(missing)}')
+        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in kw.items()}
         for key, val in kw.items():
             arr = np.asarray(val, dtype=float) if not isinstance(val, str) else np.array(np.nan)
             if not np.all(np.isfinite(arr)):
-                raise ConfigError(f'{path}: field {key!r} must be finite numbers')
+                raise ConfigError(f'PID gains: field {key!r} must be finite numbers')
         return cls(**kw)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, **overrides) -> 'PidGains':
+        """The shipped ``pam_driver`` gains (or those of the params file ``path``)."""
+        return cls.from_params(load_node('pam_driver', path), **overrides)
 
 
 class PidController:

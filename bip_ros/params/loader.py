@@ -22,7 +22,7 @@ import yaml
 
 from bip_ros import paths
 
-__all__ = ['ConfigError', 'load_params', 'MuscleSet']
+__all__ = ['ConfigError', 'load_params', 'read_param_file', 'section_node', 'MuscleSet']
 
 
 class ConfigError(ValueError):
@@ -38,13 +38,11 @@ def _section(doc: dict, key: str, path: Path) -> dict:
     return dict(sec.get('ros__parameters') or {})
 
 
-def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
-    """Parameters of ``node_name`` in the ROS 2 parameter file ``path``.
+def read_param_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Every section of the ROS 2 parameter file ``path``: section key -> ros__parameters.
 
-    Returns the ``/**`` section merged with the node's section (``node_name`` or
-    ``/node_name``; a namespaced ``/ns/node_name`` key also matches its last component).
-    With ``node_name=None`` only ``/**`` is returned, or, when the file has exactly one
-    section, that section. Raises ``ConfigError`` naming the file when it cannot be read.
+    Raises ``ConfigError`` naming the file when it cannot be read, is not YAML or a section
+    is not a ``ros__parameters`` mapping.
     """
     path = Path(path)
     try:
@@ -56,17 +54,34 @@ def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any
         raise ConfigError(f'{path}: not valid YAML ({first})') from None
     if not isinstance(doc, dict):
         raise ConfigError(f'{path}: expected a mapping of node names to ros__parameters')
-    params = _section(doc, '/**', path)
+    return {str(key): _section(doc, key, path) for key in doc}
+
+
+def section_node(key: str) -> str:
+    """The node name a section key applies to (``/ns/pam_driver`` -> ``pam_driver``)."""
+    return str(key).strip('/').split('/')[-1]
+
+
+def load_params(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+    """Parameters of ``node_name`` in the ROS 2 parameter file ``path``.
+
+    Returns the ``/**`` section merged with the node's section (``node_name`` or
+    ``/node_name``; a namespaced ``/ns/node_name`` key also matches its last component).
+    With ``node_name=None`` only ``/**`` is returned, or, when the file has exactly one
+    section, that section. Raises ``ConfigError`` naming the file when it cannot be read.
+    """
+    sections = read_param_file(path)
+    params = dict(sections.get('/**', {}))
     if node_name is None:
-        if not params and len(doc) == 1:
-            params = _section(doc, next(iter(doc)), path)
+        if not params and len(sections) == 1:
+            params = dict(next(iter(sections.values())))
         return params
     name = node_name.strip('/')
-    for key in doc:
+    for key, values in sections.items():
         if key == '/**':
             continue
-        if str(key).strip('/') == name or str(key).strip('/').split('/')[-1] == name:
-            params.update(_section(doc, key, path))
+        if key.strip('/') == name or section_node(key) == name:
+            params.update(values)
     return params
 
 

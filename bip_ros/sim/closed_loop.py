@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bip_ros.params import MuscleSet
+from bip_ros.params import MuscleSet, node_spec
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.smoother import AlphaBetaSmoother
@@ -31,11 +31,11 @@ from bip_ros.core.smoother import AlphaBetaSmoother
 __all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'BipPolicyConfig', 'InferenceStep', 'PolicyHistory', 'BipPolicy']
 
 
-DEFAULT_PHASE_ACCEL_NOISE = 1e-4
-"""Phase-acceleration noise of the closed loop's filter (1/s^3). Lower than the core's
-``FilterConfig`` default (1e-3): with 1e-3 the phase velocity collapses to ~0 at the end of
-slow reaches (the hand decelerates, then holds still, and nothing moves the phase on), so
-slow interactions stall near phase 0.3; 1e-4 keeps the velocity the reach built up."""
+DEFAULT_PHASE_ACCEL_NOISE: float = node_spec('bip_node')['phase_accel_noise'].default
+"""Phase-acceleration noise of the closed loop's filter (1/s^3): bip_node's
+``phase_accel_noise`` (``bip_ros.params.nodes.bip_node``), so the report and the graph run the
+same filter. (This was 1e-4 here: with 1e-3 the simulated slow reaches stall near phase 0.3;
+with 1e-4 the recorded slow bag stalls at phase 0.90, below ``end_phase``.)"""
 
 
 def _default_filter_config() -> FilterConfig:

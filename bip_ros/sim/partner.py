@@ -17,48 +17,56 @@ with ``dropout_probability``, tracking losses (NaN rows).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from bip_ros import paths
-from bip_ros.params import load_params
+from bip_ros.params import load_node, node_spec
+from bip_ros.params.nodes.sim_partner import SPEEDS
 
 __all__ = ['SPEEDS', 'PartnerConfig', 'PartnerParams', 'Partner', 'make_participants',
            'min_jerk_coefficients', 'lead_goal', 'partner_to_dict', 'partner_from_dict']
 
-SPEEDS = ('fast', 'normal', 'slow', 'none')
-
 
 @dataclass(frozen=True)
 class PartnerConfig:
-    """Population-level settings (``config/sim_partner.yaml``, section ``sim_partner``)."""
+    """Population-level settings: the ``sim_partner`` parameters of the same names
+    (``bip_ros.params.nodes.sim_partner``, shipped in ``config/sim_partner.yaml``)."""
 
-    rate_hz: float = 30.0
-    rest_hand_xyz: tuple[float, float, float] = (0.85, -0.25, -0.35)
-    posture_offset_std_m: float = 0.03
-    normal_duration_range_s: tuple[float, float] = (1.5, 2.5)
-    speed_factor_range: tuple[float, float] = (0.9, 1.1)
-    reaction_delay_range_s: tuple[float, float] = (0.2, 0.4)
-    speed_scale_fast: float = 0.6
-    speed_scale_normal: float = 1.0
-    speed_scale_slow: float = 1.6
-    noise_std_range_m: tuple[float, float] = (0.002, 0.004)
-    dropout_probability: float = 0.0
-    contact_offset_xyz: tuple[float, float, float] = (0.04, 0.0, 0.0)
-    anticipation_s: float = 0.3
-    motion_threshold_m: float = 0.01
-    lead_goal_min_xyz: tuple[float, float, float] = (0.36, -0.32, -0.25)
-    lead_goal_max_xyz: tuple[float, float, float] = (0.52, -0.12, -0.02)
+    rate_hz: float
+    rest_hand_xyz: tuple[float, float, float]
+    posture_offset_std_m: float
+    normal_duration_range_s: tuple[float, float]
+    speed_factor_range: tuple[float, float]
+    reaction_delay_range_s: tuple[float, float]
+    speed_scale_fast: float
+    speed_scale_normal: float
+    speed_scale_slow: float
+    noise_std_range_m: tuple[float, float]
+    dropout_probability: float
+    contact_offset_xyz: tuple[float, float, float]
+    anticipation_s: float
+    motion_threshold_m: float
+    lead_goal_min_xyz: tuple[float, float, float]
+    lead_goal_max_xyz: tuple[float, float, float]
+
+    @classmethod
+    def from_params(cls, params: dict[str, Any]) -> 'PartnerConfig':
+        """The population settings among ``params`` (sim_partner names; others ignored)."""
+        return cls(**{f.name: tuple(params[f.name]) if isinstance(params[f.name], list)
+                      else params[f.name] for f in fields(cls)})
+
+    @classmethod
+    def defaults(cls) -> 'PartnerConfig':
+        """The shipped population settings (the spec defaults, no file read)."""
+        return cls.from_params(node_spec('sim_partner').defaults())
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> 'PartnerConfig':
-        path = Path(path) if path is not None else paths.config_path('sim_partner')
-        raw = load_params(path, 'sim_partner')
-        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items()
-              if k in cls.__dataclass_fields__}
-        return cls(**kw)
+        """The shipped settings, or those of the ``sim_partner`` params file ``path``."""
+        return cls.from_params(load_node('sim_partner', path))
 
     def speed_scale(self, speed: str) -> float:
         if speed not in SPEEDS or speed == 'none':
@@ -78,7 +86,7 @@ class PartnerParams:
     noise_std_m: float = 0.003
     dropout_probability: float = 0.0
     seed: int = 0
-    config: PartnerConfig = field(default_factory=PartnerConfig)
+    config: PartnerConfig = field(default_factory=PartnerConfig.defaults)
 
     @property
     def rest_hand(self) -> np.ndarray:

@@ -12,18 +12,19 @@ pressure follows it through, in order:
 5. hard limits: the true pressure stays in ``[0, supply_pressure_pa]``.
 
 The measurement adds Gaussian sensor noise from a seeded generator. Everything is vectorised
-over the ``n`` muscles (which may be several robots' muscles stacked). Parameters come from
-``config/plant.yaml`` (section ``sim_plant``).
+over the ``n`` muscles (which may be several robots' muscles stacked). Parameters are the
+``sim_plant`` node's plant parameters (``bip_ros.params.nodes.sim_plant``, shipped in
+``config/plant.yaml``), read with :meth:`PlantParams.load`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from bip_ros import paths
-from bip_ros.params import ConfigError, load_params
+from bip_ros.params import ConfigError, load_node
 
 __all__ = ['PlantParams', 'PamPlant']
 
@@ -32,16 +33,16 @@ __all__ = ['PlantParams', 'PamPlant']
 class PlantParams:
     """Plant parameters (SI: Pa gauge, s). See the module docstring for the model."""
 
-    dead_time_s: float = 0.03
-    tau_pressure_pa: tuple[float, ...] = (100000.0, 600000.0)
-    tau_s: tuple[float, ...] = (0.045, 0.13)
-    max_fill_rate_pa_per_s: float = 4.0e6
-    max_exhaust_rate_pa_per_s: float = 3.0e6
-    hysteresis_pa: float = 2000.0
-    sensor_noise_std_pa: float = 800.0
-    supply_pressure_pa: float = 700000.0
-    rate_hz: float = 500.0
-    seed: int = 0
+    dead_time_s: float
+    tau_pressure_pa: tuple[float, ...]
+    tau_s: tuple[float, ...]
+    max_fill_rate_pa_per_s: float
+    max_exhaust_rate_pa_per_s: float
+    hysteresis_pa: float
+    sensor_noise_std_pa: float
+    supply_pressure_pa: float
+    rate_hz: float
+    seed: int
 
     def __post_init__(self) -> None:
         if len(self.tau_pressure_pa) != len(self.tau_s) or len(self.tau_s) < 1:
@@ -59,21 +60,25 @@ class PlantParams:
                 raise ConfigError(f'plant: field {name!r} must be > 0')
 
     @classmethod
-    def load(cls, path: str | Path | None = None, **overrides) -> 'PlantParams':
-        """Read the ``sim_plant`` section of ``config/plant.yaml`` (or ``path``)."""
-        path = Path(path) if path is not None else paths.config_path('plant')
-        raw = load_params(path, 'sim_plant')
-        known = {f.name for f in fields(cls)}
-        kw = {}
-        for key, val in raw.items():
-            if key in known:
-                kw[key] = tuple(float(v) for v in val) if isinstance(val, list) else val
+    def from_params(cls, params: dict[str, Any], **overrides) -> 'PlantParams':
+        """The plant parameters among ``params`` (sim_plant names; others are ignored)."""
+        kw = {f.name: params[f.name] for f in fields(cls) if f.name in params}
         kw.update(overrides)
+        kw = {k: tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else v
+              for k, v in kw.items()}
         try:
             return cls(**kw)
-        except ConfigError as exc:
-            raise ConfigError(f'{path}: {exc}') from None
         except TypeError as exc:
+            raise ConfigError(f'plant: {exc}') from None
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, **overrides) -> 'PlantParams':
+        """The shipped plant parameters (or those of the ``sim_plant`` params file ``path``)."""
+        try:
+            return cls.from_params(load_node('sim_plant', path), **overrides)
+        except ConfigError as exc:
+            if path is None or str(exc).startswith(str(path)):
+                raise
             raise ConfigError(f'{path}: {exc}') from None
 
     def tau(self, pressure_pa: np.ndarray) -> np.ndarray:

@@ -40,8 +40,9 @@ from trajectory_msgs.msg import JointTrajectory
 from bip_ros import paths
 from bip_ros.control.validation import (RateGuard, StampChecker, ThrottledCounter,
                                         ValidationError, check_vector)
+from bip_ros.params.nodes.bip_node import SPEC
 from bip_ros.ros.convert import TrajectoryBuilder, now_sec, sec_to_stamp, stamp_to_sec
-from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
+from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, run
@@ -59,66 +60,8 @@ def phase_message(values) -> Float64MultiArray:
 class BipNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('bip_node', **kwargs)
-        self.muscles = declare_muscles(self)
-        p = {}
-        p['model_path'] = declare(self, 'model_path', '',
-                                  'BIP model file (npz); empty: the package default', read_only=True)
-        p['autostart'] = declare(self, 'autostart', True,
-                                 'configure and activate at start (plain ros2 run)', read_only=True)
-        p['publish_rate_hz'] = declare(self, 'publish_rate_hz', 3.0,
-                                       '/bip/trajectory rate (Hz)', lo=0.1, hi=100.0)
-        p['publish_on_observation'] = declare(self, 'publish_on_observation', False,
-                                              'publish /bip/trajectory after every observation')
-        p['lookahead_s'] = declare(self, 'lookahead_s', 0.0,
-                                   'trajectory starts this far ahead of the current phase (s)',
-                                   lo=0.0, hi=2.0)
-        p['trajectory_dt'] = declare(self, 'trajectory_dt', 0.1,
-                                     'time between trajectory points (s)', lo=0.01, hi=1.0)
-        p['max_trajectory_points'] = declare(self, 'max_trajectory_points', 100,
-                                             'cap on the points of one trajectory', lo=2, hi=2000)
-        p['start_threshold_m'] = declare(self, 'start_threshold_m', 0.05,
-                                         'hand displacement that starts an interaction (m)',
-                                         lo=0.001, hi=1.0)
-        p['pre_start_s'] = declare(self, 'pre_start_s', 1.0,
-                                   'observations before the start fed to the filter (s)',
-                                   lo=0.0, hi=5.0)
-        p['tracking_timeout_s'] = declare(self, 'tracking_timeout_s', 0.5,
-                                          'no valid hand for this long = tracking lost (s)',
-                                          lo=0.05, hi=10.0)
-        p['end_phase'] = declare(self, 'end_phase', 0.97,
-                                 'phase from which a still hand ends the interaction',
-                                 lo=0.5, hi=1.0)
-        p['end_still_s'] = declare(self, 'end_still_s', 1.0,
-                                   'hand still this long at the end ends the interaction (s)',
-                                   lo=0.0, hi=30.0)
-        p['still_radius_m'] = declare(self, 'still_radius_m', 0.02,
-                                      'a hand within this radius counts as still (m)',
-                                      lo=0.001, hi=0.5)
-        p['max_jump_m'] = declare(self, 'max_jump_m', 0.15,
-                                  'jump between samples read as a new track while idle (m)',
-                                  lo=0.01, hi=5.0)
-        p['max_future_s'] = declare(self, 'max_future_s', 0.1,
-                                    'hand stamps further ahead of the clock are dropped (s)',
-                                    lo=0.0, hi=10.0)
-        p['max_age_s'] = declare(self, 'max_age_s', 0.5,
-                                 'hand stamps older than this are dropped (s)', lo=0.01, hi=60.0)
-        p['max_rate_hz'] = declare(self, 'max_rate_hz', 300.0,
-                                   'flood guard: hand messages per second accepted at most',
-                                   lo=1.0, hi=10000.0)
-        p['workspace_min_xyz'] = declare(self, 'workspace_min_xyz', [-1.5, -1.5, -1.5],
-                                         'hand positions outside this box are dropped (m)')
-        p['workspace_max_xyz'] = declare(self, 'workspace_max_xyz', [2.5, 1.5, 1.5],
-                                         'hand positions outside this box are dropped (m)')
-        p['frame_id'] = declare(self, 'frame_id', 'base_link',
-                                'expected hand frame (empty frame ids are accepted)')
-        p['phase_accel_noise'] = declare(self, 'phase_accel_noise', 1e-3,
-                                         'filter phase-acceleration noise (1/s^3)', lo=0.0, hi=10.0)
-        p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 1.0,
-                                               'scales the model\'s observation noise',
-                                               lo=1e-6, hi=1e6)
-        self.p = p
-        reject_changes(self, {'publish_rate_hz': positive, 'trajectory_dt': positive})
-        self.add_on_set_parameters_callback(self._on_params)
+        self.p = p = declare_params(self, SPEC, self._apply_params)
+        self.muscles = muscle_set(p)
         self.model = None
         self.filter = None
         self._config_error = ''
@@ -140,14 +83,10 @@ class BipNode(LifecycleNode):
                 raise StartupError('bip_node: activate failed')
 
     # ------------------------------------------------------------------ params
-    def _on_params(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-        for prm in params:
-            if prm.name in self.p and prm.name not in ('model_path', 'autostart'):
-                self.p[prm.name] = prm.value
-        if self._active_lc and any(prm.name == 'publish_rate_hz' for prm in params):
+    def _apply_params(self, changed: dict) -> None:
+        """Dynamic parameters are read from ``self.p`` as used; a new rate restarts the timer."""
+        if self._active_lc and 'publish_rate_hz' in changed:
             self._make_publish_timer()
-        return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state: State) -> TransitionCallbackReturn:

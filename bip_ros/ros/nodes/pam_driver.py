@@ -31,20 +31,19 @@ from std_srvs.srv import Trigger
 
 from bip_ros.control.limits import PressureLimiter, clamp_valve
 from bip_ros.control.loop import DeadlineLoop
-from bip_ros.control.pid import PidController, PidGains
+from bip_ros.control.pid import PidController
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
 from bip_ros.control.valve_io import LoopbackValveIO, ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetyState, SafetySupervisor
 from bip_ros.params import ConfigError
+from bip_ros.params.nodes.pam_driver import SPEC
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
-from bip_ros.ros.declare import choice, declare, declare_muscles, finite_at_least, reject_changes
+from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.inputs import DropLog, joint_values
 from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, require, run
 from bip_ros.sim.plant import PlantParams
-
-BACKENDS = ('sim', 'internal', 'hardware')
 
 
 def _load_valve_io(spec: str, names) -> ValveIO:
@@ -68,93 +67,13 @@ def _load_valve_io(spec: str, names) -> ValveIO:
 class PamDriver(Node):
     def __init__(self, valve_io: ValveIO | None = None, **kwargs) -> None:
         super().__init__('pam_driver', **kwargs)
-        self.muscles = m = declare_muscles(self)
-        try:
-            gains = PidGains.load()
-        except (ConfigError, FileNotFoundError) as exc:
-            raise StartupError(f'PID gains: {exc}') from None
-        p = {}
-        p['backend'] = declare(self, 'backend', 'sim',
-                               'sim: /pam/valve_command + /pam/sensor to sim_plant; internal: '
-                               'in-process simulated plant (LoopbackValveIO); hardware: '
-                               'valve_io_class', read_only=True)
-        require(p['backend'] in BACKENDS,
-                f"parameter 'backend': must be one of {', '.join(BACKENDS)}, got {p['backend']!r}")
-        p['valve_io_class'] = declare(self, 'valve_io_class', '',
-                                      "hardware backend: 'package.module:Class' (a ValveIO)",
-                                      read_only=True)
-        p['rate_hz'] = declare(self, 'rate_hz', float(gains.rate_hz), 'Control loop rate, Hz',
-                               read_only=True, lo=10.0, hi=5000.0)
-        for name, desc in (('kp', 'proportional gain (valve Pa per Pa of error)'),
-                           ('ki', 'integral gain, 1/s'), ('kd', 'derivative gain on the '
-                                                          'measurement, s')):
-            p[name] = declare(self, name, float(np.max(getattr(gains, name))), desc,
-                              lo=0.0, hi=1e6)
-        for name, desc in (('out_min', 'lowest valve command, Pa'),
-                           ('out_max', 'highest valve command, Pa'),
-                           ('i_limit', 'integral term bound, Pa'),
-                           ('kff', 'reference feed-forward (1 for a pressure valve)')):
-            p[name] = declare(self, name, float(np.max(getattr(gains, name))), desc,
-                              read_only=True)
-        p['valve_headroom_pa'] = declare(
-            self, 'valve_headroom_pa', 30000.0, 'valve command may exceed max_pressure_pa by '
-            'this much (PID authority near the limit), Pa', read_only=True, lo=0.0, hi=1e6)
-        p['state_rate_hz'] = declare(self, 'state_rate_hz', 100.0, '/pam/state rate, Hz',
-                                     read_only=True, lo=1.0, hi=1000.0)
-        p['reference_timeout_s'] = declare(self, 'reference_timeout_s', 0.3,
-                                           'reference stale after, s', lo=0.01, hi=10.0)
-        p['state_timeout_s'] = declare(self, 'state_timeout_s', 0.05,
-                                       'measured pressures stale after, s', lo=0.005, hi=10.0)
-        p['ramp_time_s'] = declare(self, 'ramp_time_s', 1.0, 'ramp to safe pressure, s',
-                                   lo=0.01, hi=60.0)
-        p['recover_hold_s'] = declare(self, 'recover_hold_s', 0.5,
-                                      'fault-free time before following again, s', lo=0.0,
-                                      hi=60.0)
-        p['overpressure_margin_pa'] = declare(
-            self, 'overpressure_margin_pa', 60000.0, 'measured > max_pressure_pa + this '
-            'latches the e-stop, Pa', read_only=True, lo=0.0, hi=1e6)
-        p['sensor_min_pa'] = declare(self, 'sensor_min_pa', -50000.0,
-                                     'measurements below are invalid (dropped), Pa',
-                                     read_only=True)
-        p['sensor_max_pa'] = declare(self, 'sensor_max_pa', 1.0e6,
-                                     'measurements above are invalid (dropped), Pa',
-                                     read_only=True)
-        p['max_late_periods'] = declare(self, 'max_late_periods', 5.0,
-                                        'resync the loop when later than this, periods',
-                                        read_only=True, lo=1.0, hi=1000.0)
-        p['reference_max_rate_hz'] = declare(self, 'reference_max_rate_hz', 30.0,
-                                             'flood guard on /pam/reference, Hz',
-                                             read_only=True, lo=0.1, hi=10000.0)
-        p['sensor_max_rate_hz'] = declare(self, 'sensor_max_rate_hz', 1500.0,
-                                          'flood guard on /pam/sensor, Hz', read_only=True,
-                                          lo=1.0, hi=100000.0)
-        p['max_future_s'] = declare(self, 'max_future_s', 0.05,
-                                    'accept stamps at most this far ahead, s', read_only=True,
-                                    lo=0.0, hi=10.0)
-        p['reference_max_age_s'] = declare(self, 'reference_max_age_s', 0.5,
-                                           'drop references older than, s', read_only=True,
-                                           lo=0.001, hi=100.0)
-        p['sensor_max_age_s'] = declare(self, 'sensor_max_age_s', 0.1,
-                                        'drop /pam/sensor older than, s', read_only=True,
-                                        lo=0.001, hi=100.0)
-        p['shutdown_timeout_s'] = declare(self, 'shutdown_timeout_s', 2.0,
-                                          'longest ramp to safe on shutdown, s', read_only=True,
-                                          lo=0.0, hi=60.0)
-        p['publish_valve_command'] = declare(
-            self, 'publish_valve_command', p['backend'] == 'sim',
-            'publish /pam/valve_command (always on for backend sim)', read_only=True)
-        p['internal_seed'] = declare(self, 'internal_seed', 0, 'seed of the internal plant',
-                                     read_only=True)
-        p['diagnostics_period_s'] = declare(self, 'diagnostics_period_s', 1.0,
-                                            '/diagnostics period, s', read_only=True, lo=0.05,
-                                            hi=60.0)
-        self.p = p
+        self.p = p = declare_params(self, SPEC, self._apply_params)
+        self.muscles = m = muscle_set(p)
         for lo_name, hi_name in (('out_min', 'out_max'), ('sensor_min_pa', 'sensor_max_pa')):
             require(p[lo_name] < p[hi_name], f"parameters '{lo_name}' < '{hi_name}' required "
                     f'(got {p[lo_name]} and {p[hi_name]})')
         require(np.all(m.min_pa >= p['out_min']), "parameter 'out_min' must be <= every "
                 'min_pressure_pa')
-        require(p['i_limit'] >= 0, "parameter 'i_limit' must be >= 0")
 
         # ---- safety chain and controller
         try:
@@ -211,13 +130,6 @@ class PamDriver(Node):
             self.create_subscription(JointState, '/pam/sensor', self._on_sensor, SENSOR_QOS)
         self.create_service(Trigger, '~/estop', self._on_estop)
         self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
-        reject_changes(self, {
-            'kp': finite_at_least(0.0), 'ki': finite_at_least(0.0), 'kd': finite_at_least(0.0),
-            'reference_timeout_s': finite_at_least(0.01), 'state_timeout_s':
-            finite_at_least(0.005), 'ramp_time_s': finite_at_least(0.01),
-            'recover_hold_s': finite_at_least(0.0), 'backend': choice(BACKENDS)})
-        if hasattr(self, 'add_post_set_parameters_callback'):
-            self.add_post_set_parameters_callback(self._apply_params)
         self.diagnostics = Diagnostics(self, p['diagnostics_period_s'])
         self.diagnostics.add('control loop', self._diag_loop)
         self.diagnostics.add('safety', self._diag_safety)
@@ -232,19 +144,20 @@ class PamDriver(Node):
             f'safe <= {self.time_to_safe_bound_s():.3f} s after the last reference')
 
     # ------------------------------------------------------------------ parameters
-    def _apply_params(self, params) -> None:
+    def _apply_params(self, changed: dict) -> None:
+        """The dynamic parameters (gains, watchdog times) take effect at the next tick."""
         with self._lock:
-            for prm in params:
-                if prm.name in ('kp', 'ki', 'kd'):
-                    getattr(self.pid, prm.name)[:] = float(prm.value)
-                elif prm.name == 'reference_timeout_s':
-                    self.supervisor.reference.timeout_s = float(prm.value)
-                elif prm.name == 'state_timeout_s':
-                    self.supervisor.measured.timeout_s = float(prm.value)
-                elif prm.name == 'ramp_time_s':
-                    self.supervisor.ramp_time_s = float(prm.value)
-                elif prm.name == 'recover_hold_s':
-                    self.supervisor.recover_hold_s = float(prm.value)
+            for name, value in changed.items():
+                if name in ('kp', 'ki', 'kd'):
+                    getattr(self.pid, name)[:] = value
+                elif name == 'reference_timeout_s':
+                    self.supervisor.reference.timeout_s = value
+                elif name == 'state_timeout_s':
+                    self.supervisor.measured.timeout_s = value
+                elif name == 'ramp_time_s':
+                    self.supervisor.ramp_time_s = value
+                elif name == 'recover_hold_s':
+                    self.supervisor.recover_hold_s = value
 
     def time_to_safe_bound_s(self) -> float:
         """Upper bound from the last valid reference to the safe command (s), docs/SAFETY.md."""

@@ -20,7 +20,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from bip_ros.io.bags import ChunkedBagWriter, _qos
-from bip_ros.ros.declare import declare
+from bip_ros.params.nodes.recorder import CUSTOM_FIELDS, SPEC
+from bip_ros.ros.declare import declare_params
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.runtime import StartupError, run
 
@@ -47,19 +48,10 @@ def _msg_class(typename: str):
 class Recorder(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('recorder', **kwargs)
-        self.out_dir = Path(declare(self, 'out_dir', 'recordings',
-                                    'folder the bags go into', read_only=True))
-        self.prefix = declare(self, 'prefix', 'demo', 'bag name prefix', read_only=True)
-        self.topics = list(declare(self, 'topics', ['/human/right_hand', '/pam/reference',
-                                                    '/pam/state'], 'topics to record',
-                                   read_only=True))
-        types = list(declare(self, 'types', [''], 'message types per topic; [\'\']: known ones',
-                             read_only=True))
-        self.chunk_size = declare(self, 'chunk_size', 16384,
-                                  'MCAP chunk size (bytes); a kill loses at most one chunk',
-                                  lo=512, hi=64 * 1024 * 1024, read_only=True)
-        for key in ('participant', 'trajectory_id', 'repetition', 'speed'):
-            declare(self, key, '', f'custom_data {key} of the next bag')
+        self.p = p = declare_params(self, SPEC)
+        self.out_dir, self.prefix = Path(p['out_dir']), p['prefix']
+        self.topics, types = list(p['topics']), list(p['types'])
+        self.chunk_size = p['chunk_size']
         if not re.fullmatch(r'[A-Za-z0-9_.-]+', self.prefix):
             raise StartupError(f'parameter prefix: letters, digits, _ . - only, got {self.prefix!r}')
         if types == [''] or not types:
@@ -105,8 +97,7 @@ class Recorder(Node):
             resp.success, resp.message = False, f'recording {self.current} already'
             return resp
         path = self._next_bag()
-        custom = {k: str(self.get_parameter(k).value)
-                  for k in ('participant', 'trajectory_id', 'repetition', 'speed')}
+        custom = {k: str(self.p[k]) for k in CUSTOM_FIELDS}
         try:
             writer = ChunkedBagWriter(path, custom, int(self.chunk_size), flush=True).open()
             self.conns = {t: writer.add_connection(t, ty, _qos(t in RELIABLE_TOPICS, 10))

@@ -27,7 +27,8 @@ from std_srvs.srv import Trigger
 from bip_ros import paths
 from bip_ros.io.bags import BagError, find_bags, read_streams
 from bip_ros.ros.convert import sec_to_stamp
-from bip_ros.ros.declare import declare
+from bip_ros.params.nodes.replayer import SPEC
+from bip_ros.ros.declare import declare_params
 from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, run
 
@@ -37,24 +38,11 @@ HAND = '/human/right_hand'
 class Replayer(Node):
     def __init__(self) -> None:
         super().__init__('replayer')
-        bag = declare(self, 'bag', '', 'bag directory; empty: the first bundled bag',
-                      read_only=True)
-        self.rate = declare(self, 'rate', 1.0, 'playback speed (1.0 = real time)',
-                            lo=0.01, hi=100.0, read_only=True)
-        self.restamp = declare(self, 'restamp', True, 'stamp messages with the send time')
-        self.publish_tracking = declare(self, 'publish_tracking', True,
-                                        'publish /human/tracking True at start, False at end')
-        clock = declare(self, 'publish_clock', 'auto', 'publish /clock: auto (rate != 1), '
-                        'true or false', read_only=True)
-        self.clock_rate = declare(self, 'clock_rate_hz', 100.0, '/clock rate (wall Hz)',
-                                  lo=1.0, hi=1000.0)
-        self.start_delay = declare(self, 'start_delay_s', 1.0, 'wall time before the first '
-                                   'sample (s)', lo=0.0, hi=600.0)
-        self.autoplay = declare(self, 'autoplay', True,
-                                'play after start_delay_s; false: wait for /replayer/start',
-                                read_only=True)
-        self.loop = declare(self, 'loop', False, 'start the bag again at its end')
-        self.frame_id = declare(self, 'frame_id', 'base_link', 'frame of restamped messages')
+        self.p = p = declare_params(self, SPEC)
+        bag, self.rate, clock = p['bag'], p['rate'], p['publish_clock']
+        self.restamp, self.publish_tracking = p['restamp'], p['publish_tracking']
+        self.clock_rate, self.start_delay = p['clock_rate_hz'], p['start_delay_s']
+        self.autoplay, self.loop, self.frame_id = p['autoplay'], p['loop'], p['frame_id']
         try:
             path = Path(bag) if bag else find_bags(paths.default_bags_dir())[0]
             stream = read_streams(path, [HAND])[HAND]

@@ -30,17 +30,17 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
-from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
 
 from bip_ros.control.validation import RateGuard, ValidationError
 from bip_ros.ros.convert import now_sec, sec_to_stamp
-from bip_ros.ros.declare import declare, declare_muscles
+from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.inputs import DropLog, joint_values
 from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, run
-from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants,
+from bip_ros.params.nodes.sim_partner import SPEC
+from bip_ros.sim.partner import (Partner, PartnerConfig, lead_goal, make_participants,
                                  partner_from_dict)
 from bip_ros.sim.robot import RobotModel
 
@@ -48,42 +48,19 @@ from bip_ros.sim.robot import RobotModel
 class SimPartner(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_partner', **kwargs)
-        self.muscles = declare_muscles(self)
-        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        self.rate_hz = d('rate_hz', 30.0, 'hand sample rate (Hz)', lo=1.0, hi=1000.0)
-        self.mode = d('mode', 'lead', 'lead (own goal, BIP tests) or follow (the robot hand)',
-                      read_only=True)
-        self.speed = d('speed', 'normal', 'fast, normal, slow or none (never moves)')
-        self.participant = d('participant_index', 0, 'which seeded participant', lo=0, hi=999)
-        self.seed = d('seed', 0, 'seed of participants, goals and noise', lo=0)
-        self.pause_s = d('pause_s', 0.0, 'extra pause before the reaction (s)', lo=0.0, hi=60.0)
-        self.start_delay = d('start_delay_s', 2.0, 'time from (re)start to the go signal (s)',
-                             lo=0.0, hi=600.0)
-        self.dropout = d('dropout_probability', -1.0,
-                         'per-sample tracking dropout; < 0: the config file value', hi=1.0)
-        self.loss_at = d('tracking_loss_at_s', -1.0,
-                         'simulate losing the person this long after the start (< 0: never)')
-        self.goal_param = d('goal_xyz', [0.0], 'lead-mode end point (m); [0.0]: seeded draw')
-        self.wait = d('wait_for_restart', False,
-                      'hold the hand at rest until the first /sim_partner/restart', read_only=True)
-        self.robot_seed = d('robot_seed', 0, 'seed of the robot hand model', lo=0)
-        self.frame_id = d('frame_id', 'base_link', 'frame of the hand positions')
-        self.state_margin = d('state_margin_pa', 50000.0, '/pam/state values further than '
-                              'this outside [min, max] are dropped (Pa)', lo=0.0, read_only=True)
-        state_rate = d('state_max_rate_hz', 1000.0, 'flood guard on /pam/state (Hz)', lo=1.0,
-                       read_only=True)
-        scenario = d('scenario', '', 'JSON {"partner": partner_to_dict(...), "start_time": s}: '
-                     'an exact partner, applied when set (see the module doc); empty: none')
-        for name in ('config_path',):
-            d(name, '', 'sim_partner.yaml with the population settings; empty: package file',
-              read_only=True)
-        if self.mode not in ('lead', 'follow'):
-            raise StartupError(f'parameter mode: lead or follow, got {self.mode!r}')
-        if self.speed not in SPEEDS:
-            raise StartupError(f'parameter speed: one of {", ".join(SPEEDS)}, got {self.speed!r}')
-        cfg_path = self.get_parameter('config_path').value or None
+        self.p = p = declare_params(self, SPEC, self._apply_params, check=self._scenario_reason)
+        self.muscles = muscle_set(p)
+        self.rate_hz, self.mode, self.speed = p['rate_hz'], p['mode'], p['speed']
+        self.participant, self.seed = p['participant_index'], p['seed']
+        self.pause_s, self.start_delay = p['pause_s'], p['start_delay_s']
+        self.dropout, self.loss_at = p['dropout_probability'], p['tracking_loss_at_s']
+        self.goal_param, self.wait = p['goal_xyz'], p['wait_for_restart']
+        self.robot_seed, self.frame_id = p['robot_seed'], p['frame_id']
+        self.state_margin, state_rate = p['state_margin_pa'], p['state_max_rate_hz']
+        scenario = p['scenario']
         try:
-            self.config = PartnerConfig.load(cfg_path)
+            self.config = (PartnerConfig.load(p['config_path']) if p['config_path']
+                           else PartnerConfig.from_params(p))
         except Exception as exc:  # noqa: BLE001 - ConfigError, OSError: one line
             raise StartupError(f'sim_partner config: {exc}') from None
         self.people = make_participants(self.participant + 1, self.seed, self.config)
@@ -108,7 +85,6 @@ class SimPartner(Node):
                 self._apply_scenario(*self.parse_scenario(scenario))
             except ValueError as exc:
                 raise StartupError(f'parameter scenario: {exc}') from None
-        self.add_on_set_parameters_callback(self._on_params)
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
 
     @staticmethod
@@ -126,14 +102,20 @@ class SimPartner(Node):
             raise ValueError(f'start_time must be a number, got {st!r}')
         return d['partner'], None if st is None else float(st)
 
-    def _on_params(self, params) -> SetParametersResult:
-        for p in params:
-            if p.name == 'scenario' and p.value:
-                try:
-                    self._apply_scenario(*self.parse_scenario(p.value))
-                except ValueError as exc:
-                    return SetParametersResult(successful=False, reason=f'scenario: {exc}')
-        return SetParametersResult(successful=True)
+    @classmethod
+    def _scenario_reason(cls, values: dict) -> str | None:
+        """A ``scenario`` must parse (checked before it is accepted)."""
+        if values['scenario']:
+            try:
+                cls.parse_scenario(values['scenario'])
+            except ValueError as exc:
+                return f'parameter scenario: {exc}'
+        return None
+
+    def _apply_params(self, changed: dict) -> None:
+        """A non-empty ``scenario`` replaces the partner at once."""
+        if changed.get('scenario'):
+            self._apply_scenario(*self.parse_scenario(changed['scenario']))
 
     def _apply_scenario(self, desc: dict, start_time: float | None) -> None:
         self.scenario = desc

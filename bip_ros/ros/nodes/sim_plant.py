@@ -10,9 +10,9 @@ initial pressure); staleness (no valid command for ``command_timeout_s``) is onl
 ``/diagnostics`` (the driver's own watchdogs handle safety). Invalid commands (names, lengths,
 NaN/inf, out of [0, supply]) are dropped and counted.
 
-Plant dynamics come from ``config/plant.yaml`` (section ``sim_plant``) as defaults of the
-parameters below, so ``--params-file config/plant.yaml`` and ``-p dead_time_s:=0.02`` both
-work; ``config/sim_plant.yaml`` holds the node's own settings.
+The plant dynamics are parameters of this node too (``bip_ros.params.nodes.sim_plant``;
+shipped in ``config/plant.yaml``, with their sources), so ``-p dead_time_s:=0.02`` works;
+``config/sim_plant.yaml`` holds the node's own settings.
 """
 from __future__ import annotations
 
@@ -24,76 +24,32 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from bip_ros.params import ConfigError
+from bip_ros.params.nodes.sim_plant import SPEC
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
-from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
+from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.inputs import DropLog, joint_values
 from bip_ros.ros.qos import SENSOR_QOS
-from bip_ros.ros.runtime import StartupError, require, run
+from bip_ros.ros.runtime import StartupError, run
 from bip_ros.sim.plant import PamPlant, PlantParams
-
-INITIAL = ('rest', 'zero', 'min')
 
 
 class SimPlant(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_plant', **kwargs)
-        self.muscles = m = declare_muscles(self)
+        self.p = p = declare_params(self, SPEC, self._apply_params)
+        self.muscles = m = muscle_set(p)
         try:
-            d = PlantParams.load()
-        except (ConfigError, FileNotFoundError) as exc:
-            raise StartupError(f'plant parameters: {exc}') from None
-        kw = {
-            'rate_hz': declare(self, 'rate_hz', float(d.rate_hz), 'plant step rate, Hz',
-                               read_only=True, lo=10.0, hi=5000.0),
-            'dead_time_s': declare(self, 'dead_time_s', float(d.dead_time_s),
-                                   'valve + tubing dead time, s', read_only=True, lo=0.0, hi=1.0),
-            'tau_pressure_pa': tuple(declare(self, 'tau_pressure_pa', list(map(float,
-                                     d.tau_pressure_pa)), 'lag breakpoints, Pa', read_only=True)),
-            'tau_s': tuple(declare(self, 'tau_s', list(map(float, d.tau_s)),
-                                   'lag time constants at the breakpoints, s', read_only=True)),
-            'max_fill_rate_pa_per_s': declare(self, 'max_fill_rate_pa_per_s',
-                                              float(d.max_fill_rate_pa_per_s),
-                                              'choked inflow limit, Pa/s', read_only=True),
-            'max_exhaust_rate_pa_per_s': declare(self, 'max_exhaust_rate_pa_per_s',
-                                                 float(d.max_exhaust_rate_pa_per_s),
-                                                 'choked outflow limit, Pa/s', read_only=True),
-            'hysteresis_pa': declare(self, 'hysteresis_pa', float(d.hysteresis_pa),
-                                     'play half-width, Pa', read_only=True),
-            'sensor_noise_std_pa': declare(self, 'sensor_noise_std_pa',
-                                           float(d.sensor_noise_std_pa),
-                                           'sensor noise std, Pa', read_only=True),
-            'supply_pressure_pa': declare(self, 'supply_pressure_pa',
-                                          float(d.supply_pressure_pa),
-                                          'supply pressure (true pressure ceiling), Pa',
-                                          read_only=True),
-            'seed': declare(self, 'seed', int(d.seed), 'noise seed', read_only=True),
-        }
-        try:
-            self.params_ = PlantParams(**kw)
-        except (ConfigError, TypeError) as exc:
+            self.params_ = PlantParams.from_params(p)
+        except ConfigError as exc:
             raise StartupError(f'sim_plant: {exc}') from None
-        initial = declare(self, 'initial_pressure', 'rest',
-                          'initial muscle pressure: rest | zero | min', read_only=True)
-        require(initial in INITIAL, f"parameter 'initial_pressure': must be one of "
-                f'{", ".join(INITIAL)}, got {initial!r}')
-        self.command_timeout_s = declare(self, 'command_timeout_s', 0.05,
-                                         'valve commands reported stale after, s (valves hold)',
-                                         lo=0.001, hi=60.0)
-        max_rate = declare(self, 'command_max_rate_hz', 1500.0,
-                           'flood guard on /pam/valve_command, Hz', read_only=True, lo=1.0,
-                           hi=1e5)
-        max_future = declare(self, 'max_future_s', 0.05, 'accept stamps this far ahead, s',
-                             read_only=True, lo=0.0, hi=10.0)
-        max_age = declare(self, 'max_age_s', 0.1, 'drop commands older than, s',
-                          read_only=True, lo=0.001, hi=100.0)
-        period = declare(self, 'diagnostics_period_s', 1.0, '/diagnostics period, s',
-                         read_only=True, lo=0.05, hi=60.0)
-        reject_changes(self, {'command_timeout_s': positive})
-        if hasattr(self, 'add_post_set_parameters_callback'):
-            self.add_post_set_parameters_callback(self._apply_params)
+        initial = p['initial_pressure']
+        self.command_timeout_s = p['command_timeout_s']
+        max_rate, max_future, max_age = (p['command_max_rate_hz'], p['max_future_s'],
+                                         p['max_age_s'])
+        period = p['diagnostics_period_s']
         p0 = {'rest': m.rest_pa, 'zero': np.zeros(m.n), 'min': m.min_pa}[initial]
         self.plant = PamPlant(self.params_, n=m.n, p0=p0)
         self._cmd = np.asarray(p0, dtype=float).copy()
@@ -109,15 +65,15 @@ class SimPlant(Node):
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('plant', self._diag)
         self._closed = False
-        self.loop = DeadlineLoop(1.0 / kw['rate_hz'], self._tick, name='sim_plant-500Hz',
+        self.loop = DeadlineLoop(1.0 / p['rate_hz'], self._tick, name='sim_plant-500Hz',
                                  on_error=lambda e: self.drops.drop(
                                      'loop', 'exception', repr(e), time.monotonic()))
         self.loop.start()
 
-    def _apply_params(self, params) -> None:
-        for prm in params:
-            if prm.name == 'command_timeout_s':
-                self.command_timeout_s = float(prm.value)
+    def _apply_params(self, changed: dict) -> None:
+        """command_timeout_s: used from the next tick."""
+        if 'command_timeout_s' in changed:
+            self.command_timeout_s = changed['command_timeout_s']
 
     def _on_command(self, msg: JointState) -> None:
         now = time.monotonic()

@@ -27,12 +27,13 @@ from trajectory_msgs.msg import JointTrajectory
 from bip_ros.control.limits import PressureLimiter
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_names
 from bip_ros.core.smoother import AlphaBetaSmoother
+from bip_ros.params.nodes.smoother import SPEC
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec, trajectory_arrays
-from bip_ros.ros.declare import declare, declare_muscles, finite_at_least, reject_changes
+from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.inputs import DropLog
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS
-from bip_ros.ros.runtime import StartupError, run
+from bip_ros.ros.runtime import run
 
 
 def evaluate(times: np.ndarray, positions: np.ndarray, t: float) -> np.ndarray:
@@ -54,46 +55,26 @@ def _check_alpha_beta(alpha: float, beta: float) -> str | None:
     return None
 
 
+def _check_pair(values: dict) -> str | None:
+    """alpha and beta are checked together (the pair must be stable)."""
+    reason = _check_alpha_beta(values['alpha'], values['beta'])
+    return f"parameters 'alpha'/'beta': {reason}" if reason else None
+
+
 class Smoother(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('smoother', **kwargs)
-        self.muscles = m = declare_muscles(self)
-        self.rate_hz = declare(self, 'rate_hz', 10.0, '/pam/reference rate, Hz', read_only=True,
-                               lo=0.5, hi=1000.0)
-        self.alpha = declare(self, 'alpha', 0.5, 'alpha-beta smoother alpha, (0, 1]',
-                             lo=1e-6, hi=1.0)
-        self.beta = declare(self, 'beta', 0.1, 'alpha-beta smoother beta, [0, 4 - 2 alpha)',
-                            lo=0.0, hi=4.0)
-        reason = _check_alpha_beta(self.alpha, self.beta)
-        if reason:
-            raise StartupError(f"parameters 'alpha'/'beta': {reason}")
-        self.max_rate_fraction = declare(
-            self, 'max_rate_fraction', 0.5, 'rate limit as a fraction of max_rate_pa_per_s '
-            '(< 1 keeps the driver\'s limiter idle)', read_only=True, lo=1e-3, hi=1.0)
-        self.trajectory_timeout_s = declare(self, 'trajectory_timeout_s', 1.0,
-                                            'no new trajectory for this long: glide to rest, s',
-                                            lo=0.01, hi=60.0)
-        self.require_tracking = declare(self, 'require_tracking', True,
-                                        'glide to rest until /human/tracking is True')
-        max_future = declare(self, 'max_future_s', 0.2, 'accept stamps this far ahead, s',
-                             read_only=True, lo=0.0, hi=10.0)
-        max_age = declare(self, 'trajectory_max_age_s', 1.0, 'drop trajectories older than, s',
-                          read_only=True, lo=0.01, hi=100.0)
-        self.range_tol = declare(self, 'range_tolerance_pa', 50000.0,
-                                 'drop trajectories this far outside [min, max] (closer ones '
-                                 'are clamped), Pa', read_only=True, lo=0.0, hi=1e7)
-        max_rate = declare(self, 'trajectory_max_rate_hz', 60.0,
-                           'flood guard on /bip/trajectory, Hz', read_only=True, lo=0.1, hi=1e4)
-        self.max_points = declare(self, 'max_points', 10000, 'drop longer trajectories',
-                                  read_only=True, lo=1, hi=1000000)
-        period = declare(self, 'diagnostics_period_s', 1.0, '/diagnostics period, s',
-                         read_only=True, lo=0.05, hi=60.0)
-        reject_changes(self, {
-            'alpha': lambda v: _check_alpha_beta(v, self.beta),
-            'beta': lambda v: _check_alpha_beta(self.alpha, v),
-            'trajectory_timeout_s': finite_at_least(0.01)})
-        if hasattr(self, 'add_post_set_parameters_callback'):
-            self.add_post_set_parameters_callback(self._apply_params)
+        self.p = p = declare_params(self, SPEC, self._apply_params, check=_check_pair)
+        self.muscles = m = muscle_set(p)
+        self.rate_hz, self.alpha, self.beta = p['rate_hz'], p['alpha'], p['beta']
+        self.max_rate_fraction = p['max_rate_fraction']
+        self.trajectory_timeout_s = p['trajectory_timeout_s']
+        self.require_tracking = p['require_tracking']
+        max_future, max_age = p['max_future_s'], p['trajectory_max_age_s']
+        self.range_tol = p['range_tolerance_pa']
+        max_rate = p['trajectory_max_rate_hz']
+        self.max_points = p['max_points']
+        period = p['diagnostics_period_s']
 
         self.limiter = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s * self.max_rate_fraction,
                                        m.rest_pa, max_dt_s=max(0.05, 3.0 / self.rate_hz))
@@ -122,16 +103,17 @@ class Smoother(Node):
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('reference', self._diag)
 
-    def _apply_params(self, params) -> None:
-        for prm in params:
-            if prm.name == 'alpha':
-                self.alpha = self.ab.alpha = float(prm.value)
-            elif prm.name == 'beta':
-                self.beta = self.ab.beta = float(prm.value)
-            elif prm.name == 'trajectory_timeout_s':
-                self.trajectory_timeout_s = float(prm.value)
-            elif prm.name == 'require_tracking':
-                self.require_tracking = bool(prm.value)
+    def _apply_params(self, changed: dict) -> None:
+        """Dynamic parameters take effect at the next tick."""
+        for name, value in changed.items():
+            if name == 'alpha':
+                self.alpha = self.ab.alpha = value
+            elif name == 'beta':
+                self.beta = self.ab.beta = value
+            elif name == 'trajectory_timeout_s':
+                self.trajectory_timeout_s = value
+            elif name == 'require_tracking':
+                self.require_tracking = value
 
     # ------------------------------------------------------------------ inputs
     def _on_active(self, msg: Bool) -> None:

@@ -35,98 +35,48 @@ from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
-from bip_ros.io.tracker import (AZURE_KINECT_HAND_RIGHT, ExponentialSmoother, OneEuroFilter,
-                                Resampler, StaticTransform, parse_udp, select_body)
+from bip_ros.io.tracker import (ExponentialSmoother, OneEuroFilter, Resampler, StaticTransform,
+                                parse_udp, select_body)
+from bip_ros.params.nodes.tracker_bridge import SPEC
 from bip_ros.ros.convert import now_sec, stamp_to_sec
-from bip_ros.ros.declare import choice, declare, positive, reject_changes
+from bip_ros.ros.declare import declare_params
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.inputs import DropLog
 from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
-from bip_ros.ros.runtime import StartupError, require, run
+from bip_ros.ros.runtime import StartupError, run
 
-INPUTS = ('point', 'pose', 'markers', 'udp')
 DEFAULT_TOPICS = {'point': '/tracker/point', 'pose': '/tracker/pose',
                   'markers': '/body_tracking_data', 'udp': ''}
-SMOOTHING = ('none', 'exponential', 'one_euro')
-BODY = ('nearest', 'first', 'id')
 
 
 class TrackerBridge(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('tracker_bridge', **kwargs)
-        self.input = declare(self, 'input', 'udp', 'point | pose | markers | udp',
-                             read_only=True)
-        require(self.input in INPUTS, f"parameter 'input': must be one of {', '.join(INPUTS)}, "
-                f'got {self.input!r}')
-        topic = declare(self, 'input_topic', '', 'input topic (empty: the input\'s default)',
-                        read_only=True) or DEFAULT_TOPICS[self.input]
-        self.rate_hz = declare(self, 'rate_hz', 30.0, 'output rate, Hz', read_only=True,
-                               lo=1.0, hi=1000.0)
-        self.frame_id = declare(self, 'frame_id', 'base_link', 'output frame', read_only=True)
-        self.input_frame_id = declare(self, 'input_frame_id', '', 'point/pose/markers: the '
-                                      'sensor frame the static transform is for; inputs in '
-                                      'another (non-empty) frame are dropped; empty: any',
-                                      read_only=True)
-        translation = declare(self, 'translation', [0.0, 0.0, 0.0],
-                              'sensor frame origin in the robot frame, m', read_only=True)
-        rpy = declare(self, 'rpy', [0.0, 0.0, 0.0], 'sensor frame roll, pitch, yaw, rad',
-                      read_only=True)
-        axes = declare(self, 'axes', ['x', 'y', 'z'], 'input axis (optionally -) that becomes '
-                       'x, y, z before the rotation', read_only=True)
+        self.p = p = declare_params(self, SPEC, self._apply_params)
+        self.input = p['input']
+        topic = p['input_topic'] or DEFAULT_TOPICS[self.input]
+        self.rate_hz, self.frame_id = p['rate_hz'], p['frame_id']
+        self.input_frame_id = p['input_frame_id']
         try:
-            self.transform = StaticTransform(translation, rpy, axes)
+            self.transform = StaticTransform(p['translation'], p['rpy'], p['axes'])
         except ValueError as exc:
             raise StartupError(f'static transform: {exc}') from None
-        self.joint_index = declare(self, 'joint_index', AZURE_KINECT_HAND_RIGHT,
-                                   'markers: k4abt joint index (15 = HAND_RIGHT)',
-                                   read_only=True, lo=0, hi=99)
-        self.body_selection = declare(self, 'body_selection', 'nearest',
-                                      'markers: nearest | first | id')
-        require(self.body_selection in BODY, f"parameter 'body_selection': must be one of "
-                f'{", ".join(BODY)}, got {self.body_selection!r}')
-        self.body_id = declare(self, 'body_id', 0, 'markers: body id for body_selection id',
-                               lo=0, hi=2**31 - 1)
-        host = declare(self, 'udp_host', '127.0.0.1', 'udp: address to bind', read_only=True)
-        port = declare(self, 'udp_port', 5005, 'udp: port to bind (0 = any free port)',
-                       read_only=True, lo=0, hi=65535)
-        resample = declare(self, 'resample', 'hold', 'hold | linear', read_only=True)
-        delay = declare(self, 'interp_delay_s', 0.034, 'linear: output lags the newest sample '
-                        'by this, s', read_only=True, lo=0.0, hi=1.0)
+        self.joint_index = p['joint_index']
+        self.body_selection, self.body_id = p['body_selection'], p['body_id']
+        host, port = p['udp_host'], p['udp_port']
         try:
-            self.resampler = Resampler(resample, delay)
+            self.resampler = Resampler(p['resample'], p['interp_delay_s'])
         except ValueError as exc:
             raise StartupError(f"parameter 'resample': {exc}") from None
-        smoothing = declare(self, 'smoothing', 'none', 'none | exponential | one_euro',
-                            read_only=True)
-        require(smoothing in SMOOTHING, f"parameter 'smoothing': must be one of "
-                f'{", ".join(SMOOTHING)}, got {smoothing!r}')
-        tau = declare(self, 'smoothing_tau_s', 0.05, 'exponential: time constant, s',
-                      read_only=True, lo=0.0, hi=10.0)
-        mc = declare(self, 'one_euro_min_cutoff', 1.0, 'one_euro: min cutoff, Hz',
-                     read_only=True, lo=1e-3, hi=1000.0)
-        beta = declare(self, 'one_euro_beta', 0.5, 'one_euro: speed coefficient, s/m',
-                       read_only=True, lo=0.0, hi=1000.0)
-        dc = declare(self, 'one_euro_d_cutoff', 1.0, 'one_euro: speed cutoff, Hz',
-                     read_only=True, lo=1e-3, hi=1000.0)
-        self.filter = {'none': None, 'exponential': ExponentialSmoother(tau),
-                       'one_euro': OneEuroFilter(mc, beta, dc)}[smoothing]
-        self.timeout_s = declare(self, 'timeout_s', 0.3, 'no valid sample for this long: '
-                                 'tracking lost, s', lo=0.01, hi=60.0)
-        self.max_distance_m = declare(self, 'max_distance_m', 3.0, 'drop samples farther from '
-                                      'the base, m', lo=0.01, hi=100.0)
-        max_rate = declare(self, 'max_input_rate_hz', 120.0, 'flood guard on the input, Hz',
-                           read_only=True, lo=1.0, hi=1e5)
-        max_future = declare(self, 'max_future_s', 0.1, 'accept stamps this far ahead, s',
-                             read_only=True, lo=0.0, hi=10.0)
-        max_age = declare(self, 'max_age_s', 0.5, 'drop samples older than, s', read_only=True,
-                          lo=0.001, hi=100.0)
-        period = declare(self, 'diagnostics_period_s', 1.0, '/diagnostics period, s',
-                         read_only=True, lo=0.05, hi=60.0)
-        reject_changes(self, {'body_selection': choice(BODY),
-                                     'timeout_s': positive,
-                                     'max_distance_m': positive})
-        if hasattr(self, 'add_post_set_parameters_callback'):
-            self.add_post_set_parameters_callback(self._apply_params)
+        smoothing = p['smoothing']
+        self.filter = {'none': None,
+                       'exponential': ExponentialSmoother(p['smoothing_tau_s']),
+                       'one_euro': OneEuroFilter(p['one_euro_min_cutoff'], p['one_euro_beta'],
+                                                 p['one_euro_d_cutoff'])}[smoothing]
+        self.timeout_s, self.max_distance_m = p['timeout_s'], p['max_distance_m']
+        max_rate, max_future, max_age = (p['max_input_rate_hz'], p['max_future_s'],
+                                         p['max_age_s'])
+        period = p['diagnostics_period_s']
 
         self._lock = threading.Lock()
         self.drops = DropLog(self)
@@ -167,10 +117,10 @@ class TrackerBridge(Node):
         where = f'udp {host}:{self.udp_port}' if self._sock else topic
         self.get_logger().info(f'tracker_bridge: input {self.input} from {where}')
 
-    def _apply_params(self, params) -> None:
-        for prm in params:
-            if prm.name in ('body_selection', 'body_id', 'timeout_s', 'max_distance_m'):
-                setattr(self, prm.name, prm.value)
+    def _apply_params(self, changed: dict) -> None:
+        """body_selection, body_id, timeout_s, max_distance_m: used from the next sample."""
+        for name, value in changed.items():
+            setattr(self, name, value)
 
     # ------------------------------------------------------------------ inputs
     def _accept(self, xyz_sensor, where: str, stamp: float | None, now: float,

@@ -1,0 +1,58 @@
+"""bip_node: the BIP filter in the graph (lifecycle node).
+
+Parameters marked dynamic take effect at once; the other writable ones (the filter tuning,
+the input checks) when the node is next configured. ``phase_accel_noise`` is also the
+closed-loop simulator's value (``bip_ros.sim.closed_loop``), so ``bip-ros report`` and the
+graph run the same filter.
+"""
+from bip_ros.params.nodes.muscles import MUSCLE_PARAMS
+from bip_ros.params.spec import NodeSpec, ParamSpec as P
+
+__all__ = ['SPEC']
+
+SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
+    P('model_path', 'str', '', 'BIP model file (npz); empty: models/default_model.npz of the '
+      'package', read_only=True),
+    P('autostart', 'bool', True, 'configure and activate at start (plain ros2 run)',
+      read_only=True),
+    P('publish_rate_hz', 'float', 3.0, '/bip/trajectory rate', 'Hz', 0.1, 100.0, dynamic=True),
+    P('publish_on_observation', 'bool', False, 'publish /bip/trajectory after every hand '
+      'observation (30 Hz) instead', dynamic=True),
+    P('lookahead_s', 'float', 0.0, 'trajectory starts this far ahead of the current phase',
+      's', 0.0, 2.0, dynamic=True),
+    P('trajectory_dt', 'float', 0.1, 'time between trajectory points (the smoother samples '
+      'it at 10 Hz)', 's', 0.01, 1.0, dynamic=True),
+    P('max_trajectory_points', 'int', 100, 'cap on the points of one trajectory (10 s at '
+      '0.1 s; building 100 points costs ~0.4 ms)', '', 2, 2000, dynamic=True),
+    P('start_threshold_m', 'float', 0.05, 'hand displacement that starts an interaction', 'm',
+      0.001, 1.0, dynamic=True),
+    P('pre_start_s', 'float', 1.0, 'still-hand observations before the start fed to the '
+      'filter', 's', 0.0, 5.0, dynamic=True),
+    P('tracking_timeout_s', 'float', 0.5, 'no valid hand for this long = tracking lost (15 '
+      'samples at 30 Hz)', 's', 0.05, 10.0, dynamic=True),
+    P('end_phase', 'float', 0.97, 'phase from which a still hand ends the interaction', '',
+      0.5, 1.0, dynamic=True),
+    P('end_still_s', 'float', 3.0, 'a hand still this long after end_phase ends the '
+      'interaction: the robot holds the handshake this long, then the smoother glides to '
+      'rest', 's', 0.0, 30.0, dynamic=True),
+    P('still_radius_m', 'float', 0.02, 'a hand within this radius counts as still (tracking '
+      'noise is ~3 mm)', 'm', 0.001, 0.5, dynamic=True),
+    P('max_jump_m', 'float', 0.15, 'a jump this large between samples while idle is a new '
+      'track', 'm', 0.01, 5.0, dynamic=True),
+    P('max_future_s', 'float', 0.1, 'hand stamps further ahead of the clock are dropped', 's',
+      0.0, 10.0),
+    P('max_age_s', 'float', 0.5, 'hand stamps older than this are dropped', 's', 0.01, 60.0),
+    P('max_rate_hz', 'float', 300.0, 'flood guard: hand messages per second accepted at most '
+      '(10x the 30 Hz tracker)', 'Hz', 1.0, 10000.0),
+    P('workspace_min_xyz', 'float[]', [-1.5, -1.5, -1.5], 'hand positions below this corner '
+      'are dropped', 'm', length=3),
+    P('workspace_max_xyz', 'float[]', [2.5, 1.5, 1.5], 'hand positions above this corner are '
+      'dropped', 'm', length=3),
+    P('frame_id', 'str', 'base_link', 'expected hand frame (empty frame ids are accepted)',
+      dynamic=True),
+    P('phase_accel_noise', 'float', 1e-3, 'filter phase-acceleration noise (the model carries '
+      'its noise inflation, so the run-time scale is 1)', '1/s^3', 0.0, 10.0),
+    P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise", '',
+      1e-6, 1e6),
+), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
+    lifecycle=True)
