@@ -1,4 +1,6 @@
-# BIP filter node (bip_ros/nodes/bip_node.py). Times in s, distances in m, rates in Hz.
+# BIP filter node (bip_ros/ros/nodes/bip_node.py). Times in s, distances in m, rates in Hz.
+# The defaults live in bip_ros/params/nodes/bip_node.py; this file must equal them (test/unit/
+# test_params.py). Every parameter: docs/PARAMETERS.md.
 bip_node:
   ros__parameters:
     model_path: ''               # empty: models/default_model.npz of the package

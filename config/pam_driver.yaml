@@ -1,8 +1,9 @@
-# PAM driver (bip_ros.nodes.pam_driver): per-muscle pressure PID (bip_ros.control.pid) behind
+# PAM driver (bip_ros.ros.nodes.pam_driver): per-muscle pressure PID (bip_ros.control.pid) behind
 # the safety layer (PressureLimiter + SafetySupervisor, docs/SAFETY.md). Muscle set and
 # per-muscle limits: config/muscles.yaml. Pressures gauge Pa, times s.
 # Output: valve command = supply pressure the valve tries to reach, gauge Pa.
-# Gains tuned against config/plant.yaml (test/test_sim_plant_pid.py checks a step settles).
+# Gains tuned against config/plant.yaml (test/unit/test_sim_plant_pid.py checks a step settles).
+# The defaults live in bip_ros/params/nodes/pam_driver.py; this file must equal them.
 pam_driver:
   ros__parameters:
     backend: sim          # sim (/pam/valve_command + /pam/sensor) | internal | hardware

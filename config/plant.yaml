@@ -1,5 +1,7 @@
 # Simulated valve + McKibben muscle dynamics (bip_ros.sim.plant.PamPlant), one set for all
-# muscles. Pressures are gauge Pa, times s.
+# muscles. Pressures are gauge Pa, times s. These are sim_plant parameters: the defaults live
+# in bip_ros/params/nodes/sim_plant.py and this file must equal them; it stays a separate
+# file to keep the plant model together with its sources.
 #
 # Valve command semantics: the command is the supply-side pressure the proportional valve
 # tries to establish in the muscle (Pa); the muscle pressure follows it through dead time,

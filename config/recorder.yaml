@@ -1,4 +1,4 @@
-# recorder (bip_ros.nodes.recorder): one rosbag2 (MCAP) bag per demonstration, started and
+# recorder (bip_ros.ros.nodes.recorder): one rosbag2 (MCAP) bag per demonstration, started and
 # stopped by /recorder/start and /recorder/stop (std_srvs/Trigger). Raw CDR subscriptions;
 # small chunks, flushed as each closes, so a crash loses at most the last chunk.
 recorder:

@@ -1,4 +1,4 @@
-# replayer (bip_ros.nodes.replayer): plays a bag's /human/right_hand into the graph.
+# replayer (bip_ros.ros.nodes.replayer): plays a bag's /human/right_hand into the graph.
 replayer:
   ros__parameters:
     bag: ''                      # bag directory; empty = the first bundled bag (bags/)

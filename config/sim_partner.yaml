@@ -1,6 +1,7 @@
 # Simulated human partner (bip_ros.sim.partner). Positions in m in the robot base frame
 # (REP-103), times in s. Per-participant values are drawn uniformly from the *_range entries
-# (make_participants); the remaining values are shared.
+# (make_participants); the remaining values are shared. The node's other parameters
+# (mode, speed, seed, ...): docs/PARAMETERS.md; defaults in bip_ros/params/nodes/sim_partner.py.
 sim_partner:
   ros__parameters:
     rate_hz: 30.0

@@ -1,6 +1,6 @@
 # sim_plant node settings. The plant dynamics (dead time, lag, flow limits, noise) are in
-# config/plant.yaml (same node section, read as the parameter defaults); pass that file too
-# to override them, or -p name:=value. Muscle set: config/muscles.yaml.
+# config/plant.yaml (same node section); pass that file too, or -p name:=value. Muscle set:
+# config/muscles.yaml. Defaults: bip_ros/params/nodes/sim_plant.py (this file must equal them).
 sim_plant:
   ros__parameters:
     initial_pressure: rest      # rest | zero | min: muscle pressures at start

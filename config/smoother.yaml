@@ -1,4 +1,4 @@
-# smoother (bip_ros.nodes.smoother): /bip/trajectory -> /pam/reference (alpha-beta smoothed,
+# smoother (bip_ros.ros.nodes.smoother): /bip/trajectory -> /pam/reference (alpha-beta smoothed,
 # rate-limited, clamped to config/muscles.yaml). Glides to rest when /bip/active or
 # /human/tracking is False, or the trajectory is stale. Pressures Pa, times s.
 smoother:

@@ -1,4 +1,4 @@
-# tracker_bridge (bip_ros.nodes.tracker_bridge): one tracker input -> /human/right_hand
+# tracker_bridge (bip_ros.ros.nodes.tracker_bridge): one tracker input -> /human/right_hand
 # (PointStamped, metres, base_link, 30 Hz) and /human/tracking (Bool, latched).
 tracker_bridge:
   ros__parameters:

@@ -33,7 +33,8 @@ def _section(doc: dict, key: str, path: Path) -> dict:
     sec = doc.get(key)
     if sec is None:
         return {}
-    if not isinstance(sec, dict) or not isinstance(sec.get('ros__parameters', {}), dict):
+    if (not isinstance(sec, dict) or set(sec) - {'ros__parameters'}
+            or not isinstance(sec.get('ros__parameters') or {}, dict)):
         raise ConfigError(f'{path}: section {key!r} must hold a ros__parameters mapping')
     return dict(sec.get('ros__parameters') or {})
 

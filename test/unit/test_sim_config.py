@@ -59,3 +59,46 @@ def test_unreadable_file_is_a_config_error(tmp_path):
     bad.write_text('/**: [unclosed')
     with pytest.raises(ConfigError, match='not valid YAML'):
         MuscleSet.load(bad)
+
+
+# ---------------------------------------------------------------- through the node specs
+def test_muscle_file_passes_the_checker_and_a_short_list_is_refused_naming_the_key(tmp_path):
+    from bip_ros.params import check_file
+    assert set(check_file(config_path('muscles'))) == {'/**'}
+    params = _good()
+    params['max_rate_pa_per_s'] = params['max_rate_pa_per_s'][:-1]
+    path = _write(tmp_path, params)
+    with pytest.raises(ConfigError, match=r"'max_rate_pa_per_s': must have 27 entries"):
+        check_file(path)
+
+
+def test_partner_and_plant_files_override_only_what_they_set(tmp_path):
+    from bip_ros.sim.partner import PartnerConfig
+    from bip_ros.sim.plant import PlantParams
+    path = tmp_path / 'sim.yaml'
+    path.write_text(yaml.safe_dump({
+        'sim_partner': {'ros__parameters': {'rest_hand_xyz': [0.8, -0.2, -0.3]}},
+        'sim_plant': {'ros__parameters': {'dead_time_s': 0.02}}}))
+    cfg, shipped = PartnerConfig.load(path), PartnerConfig.load()
+    assert cfg.rest_hand_xyz == (0.8, -0.2, -0.3)
+    assert cfg.lead_goal_min_xyz == shipped.lead_goal_min_xyz
+    plant = PlantParams.load(path)
+    assert plant.dead_time_s == 0.02 and plant.tau_s == PlantParams.load().tau_s
+    assert PlantParams.load(path, seed=3).seed == 3
+
+
+def test_pid_gains_take_per_muscle_overrides_and_refuse_non_finite_ones():
+    from bip_ros.control.pid import PidGains
+    gains = PidGains.load(kp=(1.0, 2.0))
+    assert gains.kp == (1.0, 2.0) and gains.ki == PidGains.load().ki
+    with pytest.raises(ConfigError, match="'kd' must be finite"):
+        PidGains.load(kd=float('nan'))
+    with pytest.raises(ConfigError, match='missing'):
+        PidGains.from_params({'kp': 1.0})
+
+
+def test_a_section_without_ros__parameters_is_refused(tmp_path):
+    path = tmp_path / 'p.yaml'
+    path.write_text('pam_driver:\n  kp: 1.0\n')
+    with pytest.raises(ConfigError, match="section 'pam_driver' must hold a ros__parameters"):
+        load_params(path, 'pam_driver')
