@@ -7,8 +7,6 @@ import math
 
 import pytest
 
-from node_harness import init_rclpy, shutdown_rclpy
-
 from rclpy.parameter import Parameter  # noqa: E402
 
 from bip_ros.params import NODES, MuscleSet  # noqa: E402
@@ -21,10 +19,8 @@ NEEDS = {'tracker_bridge': {'udp_port': 0}, 'pam_driver': {'backend': 'internal'
 
 
 @pytest.fixture(scope='module', autouse=True)
-def ros():
-    init_rclpy()
+def ros(ros_context):
     yield
-    shutdown_rclpy()
 
 
 def _make(node: str, **params):
