@@ -30,6 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from bip_ros import paths
+from bip_ros.io.stamps import parts_to_sec
 
 GRAPH_NODES = ('sim_plant', 'pam_driver', 'smoother', 'bip_node')
 #: extra params files per node (before its own config/<node>.yaml)
@@ -282,7 +283,7 @@ class Monitor:
 
     @staticmethod
     def _stamp(h) -> float:
-        return h.stamp.sec + h.stamp.nanosec * 1e-9
+        return parts_to_sec(h.stamp.sec, h.stamp.nanosec)
 
     def _on_hand(self, m) -> None:
         now = time.time()
@@ -298,9 +299,9 @@ class Monitor:
             self.phase.v.append(tuple(m.data))
 
     def _on_traj(self, m) -> None:
+        from bip_ros.ros.convert import point_times
         now = time.time()
-        times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
-                          for p in m.points])
+        times = point_times(m)
         pos = np.array([p.positions for p in m.points]) if m.points else np.zeros((0, 0))
         with self.lock:
             self.names = self.names or list(m.joint_names)

@@ -35,6 +35,7 @@ import yaml
 
 from ..paths import natural_key
 from .recording import Recording
+from .stamps import ns_to_parts, ns_to_sec_array, parts_to_ns, sec_to_ns_array
 
 __all__ = [
     'BagError',
@@ -134,7 +135,10 @@ def _to_ns(t: np.ndarray, start_ns: int, what: str) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     if not np.all(np.isfinite(t)):
         raise BagError(f'{what}: times must be finite')
-    rel = np.round(t * 1e9).astype(np.int64)
+    try:
+        rel = sec_to_ns_array(t)
+    except ValueError as exc:
+        raise BagError(f'{what}: {exc}') from None
     ns = rel + np.int64(start_ns)
     if ns.size and (ns.min() < 0 or ns.max() >= 2**63 - 1):
         raise BagError(f'{what}: absolute stamps out of range (start {start_ns} ns)')
@@ -210,7 +214,7 @@ def write_recording(bag_dir, recording: Recording, start_time_ns: int | None = N
                     state_topic: str = STATE_TOPIC) -> Path:
     """Write ``recording`` as a rosbag2 directory (metadata version 9, MCAP storage).
 
-    Stamps (header and log time) are ``start_time_ns + round(t * 1e9)``; ``start_time_ns``
+    Stamps (header and log time) are ``start_time_ns`` + ``t`` in whole ns (nearest); ``start_time_ns``
     defaults to the current wall-clock time. ``recording.info`` goes into ``custom_data`` with
     :data:`START_TIME_KEY` added. The bag is written into a hidden sibling directory and renamed
     onto ``bag_dir`` when complete. Returns ``bag_dir`` as a Path.
@@ -251,8 +255,8 @@ def write_recording(bag_dir, recording: Recording, start_time_ns: int | None = N
     empty = np.zeros(0, dtype=np.float64)
 
     def header(ns: int):
-        return Header(stamp=Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000)),
-                      frame_id=frame_id)
+        sec, nanosec = ns_to_parts(ns)
+        return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
 
     def serialize(kind: int, ns: int, row: np.ndarray) -> bytes:
         if kind == 0:
@@ -478,7 +482,7 @@ def _decode(raw: _Raw, topic: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
                 break  # a damaged tail: keep the prefix
             raise BagError(f'{raw.source}: topic {topic} message {k}: {_one_line(exc)}') from None
         stamp = msg.header.stamp
-        stamps[k] = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+        stamps[k] = parts_to_ns(stamp.sec, stamp.nanosec)
         logs[k] = log_ns
         if msgtype == JOINT_STATE:
             msg_names = list(msg.name)
@@ -519,7 +523,7 @@ def _origin_ns(raw: _Raw, stamps: Iterable[np.ndarray]) -> int:
 
 
 def _relative(stamps: np.ndarray, origin: int) -> np.ndarray:
-    return (stamps - np.int64(origin)).astype(np.float64) / 1e9
+    return ns_to_sec_array(stamps, origin)
 
 
 def read_recording(bag_dir, hand_topic: str = HAND_TOPIC, reference_topic: str = REFERENCE_TOPIC,

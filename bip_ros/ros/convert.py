@@ -1,7 +1,10 @@
-"""Conversions between ROS messages and arrays / seconds (the only home of stamp arithmetic)."""
+"""Conversions between ROS messages and arrays / seconds.
+
+The stamp arithmetic itself lives in :mod:`bip_ros.io.stamps` (ROS-free); this module only
+builds and reads the messages with it.
+"""
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import numpy as np
@@ -10,23 +13,40 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from bip_ros.io.stamps import ns_to_sec, parts_to_sec, parts_to_sec_array, sec_to_parts, \
+    sec_to_parts_array
 
-def stamp_to_sec(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+INT32_MIN, INT32_MAX = -2**31, 2**31 - 1
+
+
+def _int32_sec(t: float, what: str) -> tuple[int, int]:
+    sec, nsec = sec_to_parts(t)
+    if not INT32_MIN <= sec <= INT32_MAX:
+        raise ValueError(f'{what}: {t!r} s does not fit builtin_interfaces int32 seconds')
+    return sec, nsec
+
+
+def stamp_to_sec(stamp: Time | Duration) -> float:
+    """Seconds of a Time or Duration message."""
+    return parts_to_sec(stamp.sec, stamp.nanosec)
 
 
 def sec_to_stamp(t: float) -> Time:
-    sec = math.floor(t)
-    return Time(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    """A Time message for ``t`` s, rounded to the nanosecond with carry; ``ValueError`` when
+    ``t`` is not finite or outside the int32 seconds of the message."""
+    sec, nsec = _int32_sec(t, 'stamp')
+    return Time(sec=sec, nanosec=nsec)
 
 
 def sec_to_duration(t: float) -> Duration:
-    sec = math.floor(t)
-    return Duration(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    """A Duration message for ``t`` s (negative: ``sec`` < 0, ``nanosec`` >= 0), as
+    :func:`sec_to_stamp`."""
+    sec, nsec = _int32_sec(t, 'duration')
+    return Duration(sec=sec, nanosec=nsec)
 
 
 def now_sec(node: Node) -> float:
-    return node.get_clock().now().nanoseconds * 1e-9
+    return ns_to_sec(node.get_clock().now().nanoseconds)
 
 
 def joint_state(names: Sequence[str], positions: np.ndarray, stamp: Time,
@@ -49,12 +69,19 @@ def joint_trajectory(names: Sequence[str], times: np.ndarray, positions: np.ndar
 def trajectory_arrays(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
     """``(times (N,), positions (N, D))`` of a JointTrajectory; raises ValueError on bad shapes."""
     n_joints = len(msg.joint_names)
-    times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
+    times = point_times(msg)
     pos = np.array([np.asarray(p.positions, dtype=float) for p in msg.points]) if msg.points else \
         np.zeros((0, n_joints))
     if pos.ndim != 2 or pos.shape[1] != n_joints:
         raise ValueError(f'trajectory points do not all have {n_joints} positions')
     return times, pos
+
+
+def point_times(msg: JointTrajectory) -> np.ndarray:
+    """The ``time_from_start`` of every point of a JointTrajectory, s (N,)."""
+    parts = np.array([(p.time_from_start.sec, p.time_from_start.nanosec) for p in msg.points],
+                     dtype=np.int64).reshape(-1, 2)
+    return parts_to_sec_array(parts[:, 0], parts[:, 1])
 
 
 class TrajectoryBuilder:
@@ -80,10 +107,7 @@ class TrajectoryBuilder:
             raise ValueError(f'positions must have shape ({n}, {d}), got {pos.shape}')
         while len(self._pool) < n:
             self._pool.append(JointTrajectoryPoint())
-        sec = np.floor(times).astype(np.int64)
-        nsec = np.round((times - sec) * 1e9).astype(np.int64)
-        carry = nsec >= 1_000_000_000
-        sec, nsec = sec + carry, np.where(carry, nsec - 1_000_000_000, nsec)
+        sec, nsec = sec_to_parts_array(times)
         flat = self._array.array('d')
         flat.frombytes(pos.tobytes())
         for i, (s, ns) in enumerate(zip(sec.tolist(), nsec.tolist())):

@@ -2,13 +2,16 @@
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from bip_ros.ros.qos import RELIABLE_QOS
+
+if TYPE_CHECKING:
+    from bip_ros.ros.inputs import InputSet
 
 
 class Diagnostics:
@@ -30,6 +33,10 @@ class Diagnostics:
     def add(self, name: str, fn: Callable[[], tuple[int, str, dict]]) -> None:
         self._items.append((name, fn))
 
+    def add_inputs(self, inputs: 'InputSet', extra: Callable[[], dict] | None = None) -> None:
+        """The node's ``inputs`` status (:func:`inputs_status`), plus ``extra()`` values."""
+        self.add('inputs', lambda: inputs_status(inputs, **(extra() if extra else {})))
+
     def publish(self) -> None:
         msg = DiagnosticArray()
         msg.header.stamp = self._node.get_clock().now().to_msg()
@@ -48,6 +55,16 @@ class Diagnostics:
     def destroy(self) -> None:
         self._node.destroy_timer(self._timer)
         self._node.destroy_publisher(self._pub)
+
+
+def inputs_status(inputs: 'InputSet', **extra) -> tuple[int, str, dict]:
+    """The one ``inputs`` status of every node: ``received <topic>``, ``accepted <topic>``,
+    ``drops <topic>:<reason>``, ``drops total`` (then ``extra``); WARN once anything dropped."""
+    values = inputs.values()
+    total = values['drops total']
+    accepted = sum(v for k, v in values.items() if k.startswith('accepted '))
+    level = Diagnostics.WARN if total else Diagnostics.OK
+    return level, f'{accepted} accepted, {total} dropped', {**values, **extra}
 
 
 def _fmt(v) -> str:

@@ -200,7 +200,7 @@ def test_bad_hand_inputs_are_dropped_counted_and_the_node_still_works(rig):
     cases['out_of_order'] = cases['duplicate'] = [None]
     # flood: valid samples straight into the callback at ~3000 Hz (100x the tracker's 30 Hz,
     # 10x the guard's max_rate_hz) for 1 s
-    guard = b.guard
+    guard = b.hand_input.guard
     allowed0, t0, n_flood = guard.allowed, time.monotonic(), 0
     while time.monotonic() < t0 + 1.0:
         for _ in range(30):
@@ -214,19 +214,20 @@ def test_bad_hand_inputs_are_dropped_counted_and_the_node_still_works(rig):
     passed = guard.allowed - allowed0
     rig.injected += n_flood
     cases['flood'] = [None]
-    rig.spin(1.3, until=lambda: int(rig.diag_values('bip_node: input').get('dropped', 0))
+    rig.spin(1.3, until=lambda: int(rig.diag_values('bip_node: inputs').get('drops total', 0))
              >= b.drops.total)
-    values = rig.diag_values('bip_node: input')
+    values = rig.diag_values('bip_node: inputs')
     counts = b.drops.counts
     print(f'\nbip_node drops {counts}; flood {n_flood} in {elapsed:.2f} s, {passed} passed the '
           f'guard; /diagnostics input values {values}')
     for reason in cases:
-        assert counts.get(reason, 0) - base.get(reason, 0) >= (len(cases[reason])
-                                                              if reason != 'flood' else 1), reason
-        assert int(values.get(f'dropped_{reason}', 0)) >= counts[reason] - 30, reason
+        key = f'/human/right_hand:{reason}'
+        assert counts.get(key, 0) - base.get(key, 0) >= (len(cases[reason])
+                                                        if reason != 'flood' else 1), reason
+        assert int(values.get(f'drops {key}', 0)) >= counts[key] - 30, reason
     assert passed <= b.p['max_rate_hz'] * elapsed + 30 + 1       # rate + burst
-    assert int(values['dropped']) >= sum(len(v) for k, v in cases.items()
-                                          if k not in ('out_of_order', 'duplicate', 'flood'))
+    assert int(values['drops total']) >= sum(len(v) for k, v in cases.items()
+                                             if k not in ('out_of_order', 'duplicate', 'flood'))
     assert not b.active, 'garbage started an interaction'
     # the node still works: a reach with a NaN before every 5th sample starts an interaction,
     # is assimilated (phase rises) and yields trajectories within the limits

@@ -112,11 +112,15 @@ class Harness:
             n.destroy_node()
 
 
-def _assert_counted(counts, values, topic, reasons, key='drops {}:{}'):
+def _assert_counted(counts, values, topic, reasons):
+    """Every reason counted (node and /diagnostics ``inputs``), and every message received on
+    ``topic`` accounted for: accepted or dropped with a reason."""
     for reason in reasons:
         k = f'{topic}:{reason}'
         assert counts.get(k, 0) >= 1, (k, counts)
-        assert int(values.get(key.format(topic, reason), 0)) >= 1, (k, values)
+        assert int(values.get(f'drops {k}', 0)) >= 1, (k, values)
+    dropped = sum(int(v) for k, v in values.items() if k.startswith(f'drops {topic}:'))
+    assert int(values[f'received {topic}']) == int(values[f'accepted {topic}']) + dropped, values
 
 
 def _joint_cases(h, names, good, lo, hi):
@@ -164,9 +168,9 @@ def test_sim_plant_drops_bad_valve_commands_and_still_follows_good_ones():
         cases['out_of_order'] = [None]
         assert sp.commands_received <= 1
         # flood at 10x the driver's 500 Hz
-        guard0 = sp._guard.allowed
-        n, el = h.flood(sp._on_command, lambda: js(rest, stamp=h.now()), 5000.0)
-        passed = sp._guard.allowed - guard0
+        guard0 = sp.command_input.guard.allowed
+        n, el = h.flood(sp.command_input, lambda: js(rest, stamp=h.now()), 5000.0)
+        passed = sp.command_input.guard.allowed - guard0
         cases['flood'] = [None]
         # still working: a good step is followed
         target = np.minimum(rest + 100000.0, m.max_pa)
@@ -174,7 +178,7 @@ def test_sim_plant_drops_bad_valve_commands_and_still_follows_good_ones():
         while time.monotonic() < t0 + 1.5:
             pub.publish(js(target, stamp=h.now()))
             h.spin(0.004)
-        values = h.diagnostics(sp.diagnostics.publish, 'sim_plant')
+        values = h.diagnostics(sp.diagnostics.publish, 'sim_plant: inputs')
         counts = sp.drops.counts
         err = float(np.max(np.abs(np.median(sensor[-20:], axis=0) - target)))
         print(f'\nsim_plant drops {counts}; flood {n} in {el:.2f} s, {passed} passed; step '
@@ -208,7 +212,7 @@ def test_sim_partner_drops_bad_pam_state_and_keeps_publishing_the_hand():
         cases, js = _joint_cases(h, names, rest, m.min_pa[0] - 50000.0, m.max_pa[0] + 50000.0)
         h.inject(pub, cases)
         assert np.array_equal(sp.robot_hand, hand0), 'a bad /pam/state moved the robot hand'
-        n, el = h.flood(sp._on_state, lambda: js(rest), 20000.0)     # 200x the 100 Hz
+        n, el = h.flood(sp.state_input, lambda: js(rest), 20000.0)   # 200x the 100 Hz
         cases['flood'] = [None]
         # still working: a good state moves the robot hand; the partner keeps publishing
         up = np.minimum(rest + 150000.0, m.max_pa)
@@ -218,7 +222,7 @@ def test_sim_partner_drops_bad_pam_state_and_keeps_publishing_the_hand():
             h.spin(0.01)
         t_pub = time.monotonic()
         h.spin(0.5)
-        values = h.diagnostics(sp.diag.publish, 'sim_partner')
+        values = h.diagnostics(sp.diag.publish, 'sim_partner: inputs')
         counts = sp.drops.counts
         moved = float(np.linalg.norm(sp.robot_hand - hand0))
         recent = [p for t, p in hands if t > t_pub]
@@ -250,7 +254,7 @@ def test_tracker_bridge_drops_bad_inputs_and_recovers(kind):
     msg_type = {'point': PointStamped, 'pose': PoseStamped, 'markers': MarkerArray}[kind]
     pub = h.node.create_publisher(msg_type, DEFAULT_TOPICS[kind], SENSOR_QOS)
     tb = h.dut
-    callback = {'point': tb._on_point, 'pose': tb._on_pose, 'markers': tb._on_markers}[kind]
+    callback = tb.sample_input
     good = (0.4, -0.1, 0.2)
 
     def make(xyz=good, stamp=None, frame='camera', joint=tb.joint_index, body=0):
@@ -299,12 +303,12 @@ def test_tracker_bridge_drops_bad_inputs_and_recovers(kind):
         cases['flood'] = [None]
         t_good = time.monotonic()
         stream(0.5)
-        values = h.diagnostics(tb.diagnostics.publish, 'tracker_bridge')
+        values = h.diagnostics(tb.diagnostics.publish, 'tracker_bridge: inputs')
         counts = tb.drops.counts
         recent = [p for t, p in hands if t > t_good + 0.1]
         print(f'\ntracker_bridge {kind} drops {counts}; flood {n} in {el:.2f} s; '
               f'{len(recent)} hands after')
-        _assert_counted(counts, values, kind, cases)
+        _assert_counted(counts, values, DEFAULT_TOPICS[kind], cases)
         assert tb.tracking and len(recent) >= 5
         assert np.allclose(recent[-1], good, atol=1e-9)
         viol = sum(int(not np.all(np.isfinite(p)) or np.linalg.norm(p) > tb.max_distance_m)

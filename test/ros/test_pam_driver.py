@@ -263,7 +263,7 @@ def test_bad_inputs_on_reference_and_sensor_are_dropped_and_counted(rig):
     spin(rig.ex, 0.05)
     assert d.drops.counts.get('/pam/reference:out_of_order', 0) >= 1
     # flood at >= 10x the reference rate (bursts of 10 every 10 ms) is cut by the rate guard
-    guard = d._ref_guard
+    guard = d.reference_input.guard
     before_flood, before_ok = d.drops.counts.get('/pam/reference:flood', 0), guard.allowed
     t0 = time.monotonic()
     n_flood = 0
@@ -323,7 +323,7 @@ def test_adversarial_reference_stream_never_breaks_the_limits(rig):
             stamp = t_base - 1.0                            # out of order
         msg = joint_state(nm, np.asarray(vals), sec_to_stamp(max(stamp, 0.0)))
         try:
-            d._on_reference(msg)
+            d.reference_input(msg)
         except Exception:  # noqa: BLE001
             crashes += 1
         if k % 8 == 0:

@@ -38,11 +38,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros import paths
-from bip_ros.control.validation import (RateGuard, StampChecker, ThrottledCounter,
-                                        ValidationError, check_vector)
+from bip_ros.control.validation import StampChecker, ValidationError, check_vector
 from bip_ros.ros.convert import TrajectoryBuilder, now_sec, sec_to_stamp, stamp_to_sec
 from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
-from bip_ros.ros.diagnostics import Diagnostics, RateMeter
+from bip_ros.ros.diagnostics import Diagnostics, RateMeter, inputs_status
+from bip_ros.ros.inputs import DropLog, InputSet, bool_data
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, run
 
@@ -126,11 +126,11 @@ class BipNode(LifecycleNode):
         self._active_lc = False
         self.pub_traj = None
         self._hand_stamp_msg = None
-        self.drops = ThrottledCounter(2.0)
+        self.drops = DropLog(self)
+        self.inputs = InputSet(self, self.drops)
         self.hand_rate = RateMeter()
         self.traj_rate = RateMeter()
         self._build_times = collections.deque(maxlen=500)
-        self.accepted = 0
         self.interactions = 0
         self._reset_interaction_state()
         if p['autostart']:
@@ -172,7 +172,11 @@ class BipNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self.model, self.filter = model, filt
         self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
-        self.guard = RateGuard(float(self.p['max_rate_hz']), burst=30)
+        self.hand_input = self.inputs.add(
+            '/human/right_hand', self._check_hand, self._take_hand,
+            max_rate_hz=float(self.p['max_rate_hz']), burst=30, clock=lambda: now_sec(self),
+            flood_text=f'more than {self.p["max_rate_hz"]} msg/s')
+        self.tracking_input = self.inputs.add('/human/tracking', bool_data, self._take_tracking)
         self.lo = np.asarray(self.p['workspace_min_xyz'], float)
         self.hi = np.asarray(self.p['workspace_max_xyz'], float)
         self.builder = TrajectoryBuilder(self.muscles.names)
@@ -190,7 +194,7 @@ class BipNode(LifecycleNode):
         self.supervise_timer = self.create_timer(0.05, self._supervise)
         self.pub_timer = None
         self.diag = Diagnostics(self)
-        self.diag.add('input', self._diag_input)
+        self.diag.add('inputs', self._diag_input)
         self.diag.add('filter', self._diag_filter)
         self.get_logger().info(
             f'model {path.name}: {model.n_demos} demos, {len(model.controlled_idx)} muscles; '
@@ -297,34 +301,29 @@ class BipNode(LifecycleNode):
                                f'{self.filter.phase:.3f}')
 
     # ------------------------------------------------------------------ inputs
-    def _drop(self, reason: str, text: str, now: float) -> None:
-        if self.drops.count(reason, now):
-            n = self.drops.suppressed(reason)
-            self.get_logger().warning(f'hand dropped ({reason}): {text} [{n} since last report]')
-            self.drops.logged(reason)
+    @property
+    def accepted(self) -> int:
+        """Hand positions accepted so far."""
+        return self.inputs.accepted('/human/right_hand')
 
     def _on_hand(self, msg: PointStamped) -> None:
-        if not self._active_lc:
-            return
-        now = now_sec(self)
-        if not self.guard.allow(now):
-            self._drop('flood', f'more than {self.p["max_rate_hz"]} msg/s', now)
-            return
+        if self._active_lc:             # inactive: ignored, not counted
+            self.hand_input(msg)
+
+    def _check_hand(self, msg: PointStamped):
         frame = msg.header.frame_id
         if frame and self.p['frame_id'] and frame != self.p['frame_id']:
-            self._drop('frame', f'frame {frame!r}, expected {self.p["frame_id"]!r}', now)
-            return
-        try:
-            y = check_vector((msg.point.x, msg.point.y, msg.point.z), 3, 'hand', self.lo, self.hi)
-            stamp = self.stamps.check(stamp_to_sec(msg.header.stamp), now)
-        except ValidationError as exc:
-            self._drop(exc.reason, str(exc), now)
-            return
-        self.accepted += 1
+            raise ValidationError('frame', f'frame {frame!r}, expected {self.p["frame_id"]!r}')
+        y = check_vector((msg.point.x, msg.point.y, msg.point.z), 3, 'hand', self.lo, self.hi)
+        stamp = self.stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        return stamp, y, msg.header.stamp
+
+    def _take_hand(self, hand) -> None:
+        stamp, y, stamp_msg = hand
         self.hand_rate.tick()
         dt = stamp - self.last_stamp if self.last_stamp is not None else None
-        self.last_stamp, self.last_rx = stamp, now
-        self._hand_stamp_msg = msg.header.stamp
+        self.last_stamp, self.last_rx = stamp, now_sec(self)
+        self._hand_stamp_msg = stamp_msg
         if not self.tracking:
             return
         if self.active:
@@ -360,8 +359,11 @@ class BipNode(LifecycleNode):
                       f'{stamp - self.still_since:.1f} s')
 
     def _on_tracking(self, msg: Bool) -> None:
+        self.tracking_input(msg)
+
+    def _take_tracking(self, tracking: bool) -> None:
         was = self.tracking
-        self.tracking = bool(msg.data)
+        self.tracking = tracking
         if was and not self.tracking:
             self._end('tracking lost (/human/tracking)')
         if not was and self.tracking:
@@ -424,11 +426,7 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ diagnostics
     def _diag_input(self):
-        level = Diagnostics.OK if self.drops.total == 0 else Diagnostics.WARN
-        return level, f'{self.accepted} accepted, drops: {self.drops.summary()}', {
-            'accepted': self.accepted, 'dropped': self.drops.total,
-            'hand_rate_hz': self.hand_rate.rate(), **{f'dropped_{k}': v for k, v in
-                                                      self.drops.counts.items()}}
+        return inputs_status(self.inputs, hand_rate_hz=self.hand_rate.rate())
 
     def _diag_filter(self):
         f = self.filter

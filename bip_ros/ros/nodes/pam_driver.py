@@ -32,14 +32,14 @@ from std_srvs.srv import Trigger
 from bip_ros.control.limits import PressureLimiter, clamp_valve
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.pid import PidController, PidGains
-from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
+from bip_ros.control.validation import StampChecker, ValidationError, check_vector
 from bip_ros.control.valve_io import LoopbackValveIO, ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetyState, SafetySupervisor
 from bip_ros.params import ConfigError
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import choice, declare, declare_muscles, finite_at_least, reject_changes
-from bip_ros.ros.diagnostics import Diagnostics
-from bip_ros.ros.inputs import DropLog, joint_values
+from bip_ros.ros.diagnostics import Diagnostics, inputs_status
+from bip_ros.ros.inputs import DropLog, InputSet, joint_values
 from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, require, run
 from bip_ros.sim.plant import PlantParams
@@ -191,8 +191,7 @@ class PamDriver(Node):
         self._initialised = False
         self._closed = False
         self.drops = DropLog(self)
-        self._ref_guard = RateGuard(p['reference_max_rate_hz'], burst=5)
-        self._sensor_guard = RateGuard(p['sensor_max_rate_hz'], burst=50)
+        self.inputs = InputSet(self, self.drops)
         self._ref_stamps = StampChecker(p['max_future_s'], p['reference_max_age_s'])
         self._sensor_stamps = StampChecker(p['max_future_s'], p['sensor_max_age_s'])
         self.last_valve_command: np.ndarray | None = None
@@ -206,9 +205,15 @@ class PamDriver(Node):
         self.state_pub = self.create_publisher(JointState, '/pam/state', SENSOR_QOS)
         self.valve_pub = (self.create_publisher(JointState, '/pam/valve_command', SENSOR_QOS)
                           if (self.backend == 'sim' or p['publish_valve_command']) else None)
-        self.create_subscription(JointState, '/pam/reference', self._on_reference, RELIABLE_QOS)
+        self.reference_input = self.inputs.subscribe(
+            JointState, '/pam/reference', RELIABLE_QOS, validate=self._check_reference,
+            deliver=self._take_reference, max_rate_hz=p['reference_max_rate_hz'], burst=5,
+            flood_text='above reference_max_rate_hz')
         if self.backend == 'sim':
-            self.create_subscription(JointState, '/pam/sensor', self._on_sensor, SENSOR_QOS)
+            self.sensor_input = self.inputs.subscribe(
+                JointState, '/pam/sensor', SENSOR_QOS, validate=self._check_sensor,
+                deliver=self._take_sensor, max_rate_hz=p['sensor_max_rate_hz'], burst=50,
+                flood_text='above sensor_max_rate_hz')
         self.create_service(Trigger, '~/estop', self._on_estop)
         self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
         reject_changes(self, {
@@ -253,37 +258,25 @@ class PamDriver(Node):
                 + self.supervisor.time_to_safe_bound_s())
 
     # ------------------------------------------------------------------ inputs
-    def _on_reference(self, msg: JointState) -> None:
-        now = time.monotonic()
-        topic = '/pam/reference'
-        if not self._ref_guard.allow(now):
-            self.drops.drop(topic, 'flood', 'above reference_max_rate_hz', now)
-            return
-        try:
-            vals = joint_values(msg.name, msg.position, self.muscles, topic,
-                                lo=self.muscles.min_pa, hi=self.muscles.max_pa)
-            self._ref_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
-        except ValidationError as exc:
-            self.drops.drop(topic, exc.reason, str(exc), now)
-            return
+    def _check_reference(self, msg: JointState) -> np.ndarray:
+        vals = joint_values(msg.name, msg.position, self.muscles, '/pam/reference',
+                            lo=self.muscles.min_pa, hi=self.muscles.max_pa)
+        self._ref_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        return vals
+
+    def _take_reference(self, vals: np.ndarray) -> None:
         with self._lock:
             self._ref = vals
-            self.supervisor.feed_reference(now)
+            self.supervisor.feed_reference(time.monotonic())
 
-    def _on_sensor(self, msg: JointState) -> None:
-        now = time.monotonic()
-        topic = '/pam/sensor'
-        if not self._sensor_guard.allow(now):
-            self.drops.drop(topic, 'flood', 'above sensor_max_rate_hz', now)
-            return
-        try:
-            vals = joint_values(msg.name, msg.position, self.muscles, topic,
-                                lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
-            self._sensor_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
-        except ValidationError as exc:
-            self.drops.drop(topic, exc.reason, str(exc), now)
-            return
-        self._accept_measurement(now, vals)
+    def _check_sensor(self, msg: JointState) -> np.ndarray:
+        vals = joint_values(msg.name, msg.position, self.muscles, '/pam/sensor',
+                            lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
+        self._sensor_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        return vals
+
+    def _take_sensor(self, vals: np.ndarray) -> None:
+        self._accept_measurement(time.monotonic(), vals)
 
     def _accept_measurement(self, now: float, vals: np.ndarray) -> None:
         with self._lock:
@@ -404,9 +397,7 @@ class PamDriver(Node):
         return level, state.value, vals
 
     def _diag_inputs(self):
-        vals = self.drops.values()
-        return (Diagnostics.WARN if vals['drops total'] else Diagnostics.OK,
-                f'{vals["drops total"]} dropped', vals)
+        return inputs_status(self.inputs)
 
     # ------------------------------------------------------------------ shutdown
     def close(self) -> None:

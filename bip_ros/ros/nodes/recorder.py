@@ -13,6 +13,7 @@ The MCAP file is written in small chunks that are flushed to the OS when closed
 from __future__ import annotations
 
 import re
+from functools import partial
 from pathlib import Path
 
 from rclpy.node import Node
@@ -22,6 +23,7 @@ from std_srvs.srv import Trigger
 from bip_ros.io.bags import ChunkedBagWriter, _qos
 from bip_ros.ros.declare import declare
 from bip_ros.ros.diagnostics import Diagnostics
+from bip_ros.ros.inputs import InputSet
 from bip_ros.ros.runtime import StartupError, run
 
 KNOWN_TYPES = {
@@ -76,6 +78,7 @@ class Recorder(Node):
         self.current: Path | None = None
         self.bags_written = 0
         self.messages = 0
+        self.inputs = InputSet(self)
         for topic, typename in zip(self.topics, self.types):
             try:
                 cls = _msg_class(typename)
@@ -84,8 +87,7 @@ class Recorder(Node):
             qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE if topic in RELIABLE_TOPICS
                              else ReliabilityPolicy.BEST_EFFORT,
                              history=HistoryPolicy.KEEP_LAST, depth=200)
-            self.create_subscription(cls, topic, lambda raw, t=topic: self._on_raw(t, raw), qos,
-                                     raw=True)
+            self.inputs.subscribe(cls, topic, qos, deliver=partial(self._on_raw, topic), raw=True)
         self.create_service(Trigger, '~/start', self._srv_start)
         self.create_service(Trigger, '~/stop', self._srv_stop)
         self.diag = Diagnostics(self)
@@ -93,6 +95,7 @@ class Recorder(Node):
                                            {'bag': str(self.current or ''),
                                             'messages': self.messages,
                                             'bags_written': self.bags_written}))
+        self.diag.add_inputs(self.inputs)
 
     def _next_bag(self) -> Path:
         self.out_dir.mkdir(parents=True, exist_ok=True)

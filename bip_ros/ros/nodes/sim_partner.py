@@ -23,7 +23,6 @@ report --graph`` drives the BIP scenarios of the protocol this way.
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
@@ -33,11 +32,10 @@ from std_msgs.msg import Bool
 from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
 
-from bip_ros.control.validation import RateGuard, ValidationError
 from bip_ros.ros.convert import now_sec, sec_to_stamp
 from bip_ros.ros.declare import declare, declare_muscles
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
-from bip_ros.ros.inputs import DropLog, joint_values
+from bip_ros.ros.inputs import DropLog, InputSet, joint_values
 from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, run
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, lead_goal, make_participants,
@@ -91,16 +89,19 @@ class SimPartner(Node):
         self.robot_hand = self.robot.rest_hand
         self.repetition = 0
         self.drops = DropLog(self)
-        self._state_guard = RateGuard(state_rate, burst=50)
-        self.states_accepted = 0
+        self.inputs = InputSet(self, self.drops)
         self._state_p = None
         self.pub_hand = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
         self.pub_tracking = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
-        self.create_subscription(JointState, '/pam/state', self._on_state, SENSOR_QOS)
+        self.state_input = self.inputs.subscribe(
+            JointState, '/pam/state', SENSOR_QOS, validate=self._check_state,
+            deliver=self._take_state, max_rate_hz=state_rate, burst=50,
+            flood_text='above state_max_rate_hz')
         self.create_service(Trigger, '~/restart', self._srv_restart)
         self.rate = RateMeter()
         self.diag = Diagnostics(self)
         self.diag.add('partner', self._diag)
+        self.diag.add_inputs(self.inputs)
         self.scenario = None
         self._new_partner()
         if scenario:
@@ -170,21 +171,18 @@ class SimPartner(Node):
             + (f', goal {np.round(goal, 3).tolist()}' if goal is not None else '')
             + f', go in {self.start_delay:.1f} s')
 
-    def _on_state(self, msg: JointState) -> None:
-        now = time.monotonic()
-        topic = '/pam/state'
-        if not self._state_guard.allow(now):
-            self.drops.drop(topic, 'flood', 'above state_max_rate_hz', now)
-            return
+    @property
+    def states_accepted(self) -> int:
+        return self.state_input.accepted
+
+    def _check_state(self, msg: JointState) -> np.ndarray:
         m = self.muscles
-        try:
-            p = joint_values(msg.name, msg.position, m, topic, lo=m.min_pa - self.state_margin,
-                             hi=m.max_pa + self.state_margin)
-        except ValidationError as exc:
-            self.drops.drop(topic, exc.reason, str(exc), now)
-            return
-        self._state_p = np.clip(p, m.min_pa, m.max_pa)     # the hand is computed per tick
-        self.states_accepted += 1
+        p = joint_values(msg.name, msg.position, m, '/pam/state',
+                         lo=m.min_pa - self.state_margin, hi=m.max_pa + self.state_margin)
+        return np.clip(p, m.min_pa, m.max_pa)
+
+    def _take_state(self, p: np.ndarray) -> None:
+        self._state_p = p                                   # the hand is computed per tick
 
     def _tick(self) -> None:
         now = now_sec(self)
@@ -225,8 +223,7 @@ class SimPartner(Node):
     def _diag(self):
         return Diagnostics.OK, 'tracked' if self.tracked else 'lost', {
             'rate_hz': self.rate.rate(), 'repetition': self.repetition + 1,
-            'onset_s': self.partner.onset_time if self.partner.onset_time is not None else -1.0,
-            'states_accepted': self.states_accepted, **self.drops.values()}
+            'onset_s': self.partner.onset_time if self.partner.onset_time is not None else -1.0}
 
 
 def main(args=None) -> int:

@@ -25,11 +25,11 @@ from sensor_msgs.msg import JointState
 
 from bip_ros.params import ConfigError
 from bip_ros.control.loop import DeadlineLoop
-from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
+from bip_ros.control.validation import StampChecker
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
 from bip_ros.ros.diagnostics import Diagnostics
-from bip_ros.ros.inputs import DropLog, joint_values
+from bip_ros.ros.inputs import DropLog, InputSet, joint_values
 from bip_ros.ros.qos import SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, require, run
 from bip_ros.sim.plant import PamPlant, PlantParams
@@ -100,14 +100,17 @@ class SimPlant(Node):
         self._cmd_t: float | None = None
         self._lock = threading.Lock()
         self.drops = DropLog(self)
-        self._guard = RateGuard(max_rate, burst=50)
+        self.inputs = InputSet(self, self.drops)
         self._stamps = StampChecker(max_future, max_age)
-        self.commands_received = 0
         self.stale_ticks = 0
         self.pub = self.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
-        self.create_subscription(JointState, '/pam/valve_command', self._on_command, SENSOR_QOS)
+        self.command_input = self.inputs.subscribe(
+            JointState, '/pam/valve_command', SENSOR_QOS, validate=self._check_command,
+            deliver=self._take_command, max_rate_hz=max_rate, burst=50,
+            flood_text='above command_max_rate_hz')
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('plant', self._diag)
+        self.diagnostics.add_inputs(self.inputs)
         self._closed = False
         self.loop = DeadlineLoop(1.0 / kw['rate_hz'], self._tick, name='sim_plant-500Hz',
                                  on_error=lambda e: self.drops.drop(
@@ -119,23 +122,21 @@ class SimPlant(Node):
             if prm.name == 'command_timeout_s':
                 self.command_timeout_s = float(prm.value)
 
-    def _on_command(self, msg: JointState) -> None:
-        now = time.monotonic()
-        topic = '/pam/valve_command'
-        if not self._guard.allow(now):
-            self.drops.drop(topic, 'flood', 'above command_max_rate_hz', now)
-            return
-        try:
-            vals = joint_values(msg.name, msg.position, self.muscles, topic, lo=0.0,
-                                hi=self.params_.supply_pressure_pa)
-            self._stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
-        except ValidationError as exc:
-            self.drops.drop(topic, exc.reason, str(exc), now)
-            return
+    @property
+    def commands_received(self) -> int:
+        """Valid valve commands taken so far."""
+        return self.command_input.accepted
+
+    def _check_command(self, msg: JointState) -> np.ndarray:
+        vals = joint_values(msg.name, msg.position, self.muscles, '/pam/valve_command', lo=0.0,
+                            hi=self.params_.supply_pressure_pa)
+        self._stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
+        return vals
+
+    def _take_command(self, vals: np.ndarray) -> None:
         with self._lock:
             self._cmd = vals
-            self._cmd_t = now
-            self.commands_received += 1
+            self._cmd_t = time.monotonic()
 
     def _tick(self, now: float, dt: float) -> None:
         with self._lock:
@@ -157,8 +158,7 @@ class SimPlant(Node):
         with self._lock:
             age = float('inf') if self._cmd_t is None else now - self._cmd_t
         stale = age > self.command_timeout_s
-        vals = {**s, 'commands_received': self.commands_received, 'command_age_s': age,
-                'stale_ticks': self.stale_ticks, **self.drops.values()}
+        vals = {**s, 'command_age_s': age, 'stale_ticks': self.stale_ticks}
         level = Diagnostics.WARN if stale or s['errors'] else Diagnostics.OK
         return level, ('valve commands stale (valves hold)' if stale else
                        f'{s["rate_hz"]:.1f} Hz'), vals

@@ -25,12 +25,12 @@ from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros.control.limits import PressureLimiter
-from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_names
+from bip_ros.control.validation import StampChecker, ValidationError, check_names
 from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec, trajectory_arrays
 from bip_ros.ros.declare import declare, declare_muscles, finite_at_least, reject_changes
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
-from bip_ros.ros.inputs import DropLog
+from bip_ros.ros.inputs import DropLog, InputSet, bool_data
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS
 from bip_ros.ros.runtime import StartupError, run
 
@@ -100,27 +100,31 @@ class Smoother(Node):
         self.ab = AlphaBetaSmoother(self.alpha, self.beta)
         self.ab.reset(m.rest_pa)
         self.drops = DropLog(self)
-        self._guard = RateGuard(max_rate, burst=5)
+        self.inputs = InputSet(self, self.drops)
         self._stamps = StampChecker(max_future, max_age)
         self._traj: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, times, pos
         self._traj_rx: float | None = None
         self.active: bool | None = None
         self.tracking: bool | None = None
         self.mode = 'rest: not active'
-        self.trajectories_accepted = 0
         self.published = 0
         self.last_reference = m.rest_pa.copy()
         self._last_tick: float | None = None
         self.rate = RateMeter(50)
 
         self.pub = self.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
-        self.create_subscription(JointTrajectory, '/bip/trajectory', self._on_trajectory,
-                                 COMMAND_QOS)
-        self.create_subscription(Bool, '/bip/active', self._on_active, LATCHED_QOS)
-        self.create_subscription(Bool, '/human/tracking', self._on_tracking, LATCHED_QOS)
+        self.trajectory_input = self.inputs.subscribe(
+            JointTrajectory, '/bip/trajectory', COMMAND_QOS, validate=self._validate,
+            deliver=self._take_trajectory, max_rate_hz=max_rate, burst=5,
+            flood_text='above trajectory_max_rate_hz')
+        self.inputs.subscribe(Bool, '/bip/active', LATCHED_QOS, validate=bool_data,
+                              deliver=self._take_active)
+        self.inputs.subscribe(Bool, '/human/tracking', LATCHED_QOS, validate=bool_data,
+                              deliver=self._take_tracking)
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('reference', self._diag)
+        self.diagnostics.add_inputs(self.inputs)
 
     def _apply_params(self, params) -> None:
         for prm in params:
@@ -134,30 +138,23 @@ class Smoother(Node):
                 self.require_tracking = bool(prm.value)
 
     # ------------------------------------------------------------------ inputs
-    def _on_active(self, msg: Bool) -> None:
-        self.active = bool(msg.data)
+    @property
+    def trajectories_accepted(self) -> int:
+        return self.trajectory_input.accepted
+
+    def _take_active(self, active: bool) -> None:
+        self.active = active
         if not self.active:
             self._traj = None           # an interaction ended: never reuse its trajectory
 
-    def _on_tracking(self, msg: Bool) -> None:
-        self.tracking = bool(msg.data)
+    def _take_tracking(self, tracking: bool) -> None:
+        self.tracking = tracking
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
-        now = time.monotonic()
-        topic = '/bip/trajectory'
-        if not self._guard.allow(now):
-            self.drops.drop(topic, 'flood', 'above trajectory_max_rate_hz', now)
-            return
-        try:
-            stamp, times, pos = self._validate(msg)
-        except ValidationError as exc:
-            self.drops.drop(topic, exc.reason, str(exc), now)
-            return
-        self._traj = (stamp, times, pos)
-        self._traj_rx = now
-        self.trajectories_accepted += 1
+    def _take_trajectory(self, traj: tuple[float, np.ndarray, np.ndarray]) -> None:
+        self._traj = traj
+        self._traj_rx = time.monotonic()
 
-    def _validate(self, msg: JointTrajectory):
+    def _validate(self, msg: JointTrajectory) -> tuple[float, np.ndarray, np.ndarray]:
         m = self.muscles
         idx = check_names(msg.joint_names, m.names)
         n_pts = len(msg.points)
@@ -228,9 +225,8 @@ class Smoother(Node):
         age = math.inf if self._traj_rx is None else time.monotonic() - self._traj_rx
         c = self.limiter.counters
         vals = {'mode': self.mode, 'rate_hz': self.rate.rate(), 'published': self.published,
-                'trajectories_accepted': self.trajectories_accepted, 'trajectory_age_s': age,
-                'active': self.active, 'tracking': self.tracking, 'rate_hits': c.rate_hits,
-                'clamp_hits': c.clamp_hits, **self.drops.values()}
+                'trajectory_age_s': age, 'active': self.active, 'tracking': self.tracking,
+                'rate_hits': c.rate_hits, 'clamp_hits': c.clamp_hits}
         level = Diagnostics.OK if self.mode == 'follow' or self.mode.endswith('not active') \
             else Diagnostics.WARN
         return level, self.mode, vals

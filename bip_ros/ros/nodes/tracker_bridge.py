@@ -34,13 +34,13 @@ from rclpy.node import Node
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
-from bip_ros.control.validation import RateGuard, StampChecker, ValidationError
+from bip_ros.control.validation import StampChecker, ValidationError
 from bip_ros.io.tracker import (AZURE_KINECT_HAND_RIGHT, ExponentialSmoother, OneEuroFilter,
                                 Resampler, StaticTransform, parse_udp, select_body)
 from bip_ros.ros.convert import now_sec, stamp_to_sec
 from bip_ros.ros.declare import choice, declare, positive, reject_changes
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
-from bip_ros.ros.inputs import DropLog
+from bip_ros.ros.inputs import DropLog, GuardedInput, InputSet
 from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError, require, run
 
@@ -130,26 +130,20 @@ class TrackerBridge(Node):
 
         self._lock = threading.Lock()
         self.drops = DropLog(self)
-        self._guard = RateGuard(max_rate, burst=10)
+        self.inputs = InputSet(self, self.drops)
         self._stamps = StampChecker(max_future, max_age)
         self._udp_last_t: float | None = None
         self._last_rx: float | None = None      # monotonic arrival of the last valid sample
         self.tracking: bool | None = None
-        self.samples_in = 0
         self.published = 0
         self.rate = RateMeter(60)
+        self.sample_input = self._subscribe(topic, max_rate)
         self.hand_pub = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
         self.tracking_pub = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
         self._set_tracking(False)
         self._sock = None
         self._stop = threading.Event()
-        if self.input == 'point':
-            self.create_subscription(PointStamped, topic, self._on_point, SENSOR_QOS)
-        elif self.input == 'pose':
-            self.create_subscription(PoseStamped, topic, self._on_pose, SENSOR_QOS)
-        elif self.input == 'markers':
-            self.create_subscription(MarkerArray, topic, self._on_markers, SENSOR_QOS)
-        else:
+        if self.input == 'udp':
             try:
                 self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 self._sock.bind((host, port))
@@ -164,6 +158,7 @@ class TrackerBridge(Node):
         self._last_tick: float | None = None
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('hand', self._diag)
+        self.diagnostics.add_inputs(self.inputs)
         where = f'udp {host}:{self.udp_port}' if self._sock else topic
         self.get_logger().info(f'tracker_bridge: input {self.input} from {where}')
 
@@ -173,66 +168,62 @@ class TrackerBridge(Node):
                 setattr(self, prm.name, prm.value)
 
     # ------------------------------------------------------------------ inputs
-    def _accept(self, xyz_sensor, where: str, stamp: float | None, now: float,
-                transform_done: bool = False) -> None:
-        """Validate one sample (already flood-guarded) and hand it to the resampler."""
-        try:
-            p = np.asarray(xyz_sensor, dtype=float).reshape(-1)
-            if p.size != 3 or not np.all(np.isfinite(p)):
-                raise ValidationError('nonfinite', 'position is not 3 finite numbers')
-            if stamp is not None:
-                self._stamps.check(stamp, now_sec(self))
-            out = p if transform_done else self.transform.apply(p)
-            with np.errstate(over='ignore'):      # 1e300 -> inf -> dropped as range
-                dist = float(np.linalg.norm(out))
-            if dist > self.max_distance_m:
-                raise ValidationError('range', f'{dist:.2f} m from the base > max_distance_m '
-                                      f'{self.max_distance_m}')
-        except ValidationError as exc:
-            self.drops.drop(where, exc.reason, str(exc), now)
-            return
+    def _subscribe(self, topic: str, max_rate: float) -> GuardedInput:
+        """The one input: a subscription to ``topic`` or, for ``udp``, the socket thread's."""
+        guard = {'max_rate_hz': max_rate, 'burst': 10, 'flood_text': 'above max_input_rate_hz'}
+        if self.input == 'udp':
+            return self.inputs.add('udp', self._check_udp, self._take_sample, **guard)
+        msg_type, check = {'point': (PointStamped, self._check_point),
+                           'pose': (PoseStamped, self._check_pose),
+                           'markers': (MarkerArray, self._check_markers)}[self.input]
+        return self.inputs.subscribe(msg_type, topic, SENSOR_QOS, validate=check,
+                                     deliver=self._take_sample, **guard)
+
+    @property
+    def samples_in(self) -> int:
+        """Valid samples taken from the input so far."""
+        return self.sample_input.accepted
+
+    def _check_sample(self, xyz_sensor, stamp: float | None,
+                      transform_done: bool = False) -> np.ndarray:
+        """One sample in the robot frame (m), or ValidationError."""
+        p = np.asarray(xyz_sensor, dtype=float).reshape(-1)
+        if p.size != 3 or not np.all(np.isfinite(p)):
+            raise ValidationError('nonfinite', 'position is not 3 finite numbers')
+        if stamp is not None:
+            self._stamps.check(stamp, now_sec(self))
+        out = p if transform_done else self.transform.apply(p)
+        with np.errstate(over='ignore'):      # 1e300 -> inf -> dropped as range
+            dist = float(np.linalg.norm(out))
+        if dist > self.max_distance_m:
+            raise ValidationError('range', f'{dist:.2f} m from the base > max_distance_m '
+                                  f'{self.max_distance_m}')
+        return out
+
+    def _take_sample(self, out: np.ndarray) -> None:
+        now = time.monotonic()
         with self._lock:
             self.resampler.add(now, out)
             self._last_rx = now
-            self.samples_in += 1
-
-    def _flood(self, where: str, now: float) -> bool:
-        if self._guard.allow(now):
-            return False
-        self.drops.drop(where, 'flood', 'above max_input_rate_hz', now)
-        return True
 
     def _wrong_frame(self, frame: str) -> bool:
         return bool(frame and self.input_frame_id and frame != self.input_frame_id)
 
-    def _frame_drop(self, where: str, frame: str, now: float) -> None:
-        self.drops.drop(where, 'frame', f'frame {frame!r}, expected {self.input_frame_id!r}',
-                        now)
+    def _check_frame(self, frame: str) -> None:
+        if self._wrong_frame(frame):
+            raise ValidationError('frame', f'frame {frame!r}, expected {self.input_frame_id!r}')
 
-    def _on_point(self, msg: PointStamped) -> None:
-        now = time.monotonic()
-        if self._flood('point', now):
-            return
-        if self._wrong_frame(msg.header.frame_id):
-            self._frame_drop('point', msg.header.frame_id, now)
-            return
-        self._accept((msg.point.x, msg.point.y, msg.point.z), 'point',
-                     stamp_to_sec(msg.header.stamp), now)
+    def _check_point(self, msg: PointStamped) -> np.ndarray:
+        self._check_frame(msg.header.frame_id)
+        return self._check_sample((msg.point.x, msg.point.y, msg.point.z),
+                                  stamp_to_sec(msg.header.stamp))
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        now = time.monotonic()
-        if self._flood('pose', now):
-            return
-        if self._wrong_frame(msg.header.frame_id):
-            self._frame_drop('pose', msg.header.frame_id, now)
-            return
+    def _check_pose(self, msg: PoseStamped) -> np.ndarray:
+        self._check_frame(msg.header.frame_id)
         q = msg.pose.position
-        self._accept((q.x, q.y, q.z), 'pose', stamp_to_sec(msg.header.stamp), now)
+        return self._check_sample((q.x, q.y, q.z), stamp_to_sec(msg.header.stamp))
 
-    def _on_markers(self, msg: MarkerArray) -> None:
-        now = time.monotonic()
-        if self._flood('markers', now):
-            return
+    def _check_markers(self, msg: MarkerArray) -> np.ndarray:
         points, stamps = {}, {}
         skipped: dict[str, str] = {}        # reason -> an example, when no body is left
         for mk in msg.markers:
@@ -249,22 +240,30 @@ class TrackerBridge(Node):
             else:
                 skipped.setdefault('nonfinite', 'position is not 3 finite numbers')
         if not points and 'frame' in skipped:
-            self._frame_drop('markers', skipped['frame'], now)
-            return
+            self._check_frame(skipped['frame'])
         if not points and 'nonfinite' in skipped:
-            self.drops.drop('markers', 'nonfinite', skipped['nonfinite'], now)
-            return
+            raise ValidationError('nonfinite', skipped['nonfinite'])
         try:
             body = select_body(points, self.body_selection, int(self.body_id))
         except ValueError as exc:
-            self.drops.drop('markers', 'config', str(exc), now)
-            return
+            raise ValidationError('config', str(exc)) from None
         if body is None:
-            self.drops.drop('markers', 'no_body', f'no body with joint {self.joint_index}'
-                            + (f' and id {self.body_id}' if self.body_selection == 'id' else ''),
-                            now)
-            return
-        self._accept(points[body], 'markers', stamps[body], now, transform_done=True)
+            raise ValidationError('no_body', f'no body with joint {self.joint_index}'
+                                  + (f' and id {self.body_id}' if self.body_selection == 'id'
+                                     else ''))
+        return self._check_sample(points[body], stamps[body], transform_done=True)
+
+    def _check_udp(self, data: bytes) -> np.ndarray:
+        try:
+            t, xyz = parse_udp(data)
+        except ValueError as exc:
+            raise ValidationError('format', str(exc)) from None
+        last = self._udp_last_t
+        if last is not None and t <= last:
+            raise ValidationError('out_of_order' if t < last else 'duplicate',
+                                  f'sender time {t:.6f} not after {last:.6f}')
+        self._udp_last_t = t
+        return self._check_sample(xyz, None)
 
     def _udp_loop(self) -> None:
         while not self._stop.is_set():
@@ -277,21 +276,7 @@ class TrackerBridge(Node):
                     return
                 time.sleep(0.05)
                 continue
-            now = time.monotonic()
-            if self._flood('udp', now):
-                continue
-            try:
-                t, xyz = parse_udp(data)
-            except ValueError as exc:
-                self.drops.drop('udp', 'format', str(exc), now)
-                continue
-            last = self._udp_last_t
-            if last is not None and t <= last:
-                self.drops.drop('udp', 'out_of_order' if t < last else 'duplicate',
-                                f'sender time {t:.6f} not after {last:.6f}', now)
-                continue
-            self._udp_last_t = t
-            self._accept(xyz, 'udp', None, now)
+            self.sample_input(data)
 
     # ------------------------------------------------------------------ output
     def _set_tracking(self, ok: bool) -> None:
@@ -330,8 +315,7 @@ class TrackerBridge(Node):
     def _diag(self):
         age = math.inf if self._last_rx is None else time.monotonic() - self._last_rx
         vals = {'input': self.input, 'tracking': self.tracking, 'rate_hz': self.rate.rate(),
-                'samples_in': self.samples_in, 'published': self.published, 'sample_age_s': age,
-                **self.drops.values()}
+                'published': self.published, 'sample_age_s': age}
         return (Diagnostics.OK if self.tracking else Diagnostics.WARN,
                 'tracking' if self.tracking else 'no hand', vals)
 
