@@ -310,7 +310,7 @@ class BipNode(LifecycleNode):
         if self._active_lc:             # inactive: ignored, not counted
             self.hand_input(msg)
 
-    def _check_hand(self, msg: PointStamped):
+    def _check_hand(self, msg: PointStamped) -> tuple[float, np.ndarray, object]:
         frame = msg.header.frame_id
         if frame and self.p['frame_id'] and frame != self.p['frame_id']:
             raise ValidationError('frame', f'frame {frame!r}, expected {self.p["frame_id"]!r}')

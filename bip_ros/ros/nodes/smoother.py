@@ -114,7 +114,7 @@ class Smoother(Node):
 
         self.pub = self.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
         self.trajectory_input = self.inputs.subscribe(
-            JointTrajectory, '/bip/trajectory', COMMAND_QOS, validate=self._validate,
+            JointTrajectory, '/bip/trajectory', COMMAND_QOS, validate=self._check_trajectory,
             deliver=self._take_trajectory, max_rate_hz=max_rate, burst=5,
             flood_text='above trajectory_max_rate_hz')
         self.inputs.subscribe(Bool, '/bip/active', LATCHED_QOS, validate=bool_data,
@@ -154,7 +154,7 @@ class Smoother(Node):
         self._traj = traj
         self._traj_rx = time.monotonic()
 
-    def _validate(self, msg: JointTrajectory) -> tuple[float, np.ndarray, np.ndarray]:
+    def _check_trajectory(self, msg: JointTrajectory) -> tuple[float, np.ndarray, np.ndarray]:
         m = self.muscles
         idx = check_names(msg.joint_names, m.names)
         n_pts = len(msg.points)
