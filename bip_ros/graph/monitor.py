@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bip_ros.io.stamps import parts_to_sec
+
 __all__ = ['Series', 'Monitor']
 
 
@@ -77,7 +79,7 @@ class Monitor:
 
     @staticmethod
     def _stamp(h) -> float:
-        return h.stamp.sec + h.stamp.nanosec * 1e-9
+        return parts_to_sec(h.stamp.sec, h.stamp.nanosec)
 
     def _on_hand(self, m) -> None:
         now = time.time()
@@ -94,8 +96,8 @@ class Monitor:
 
     def _on_traj(self, m) -> None:
         now = time.time()
-        times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
-                          for p in m.points])
+        from bip_ros.ros.convert import point_times
+        times = point_times(m)
         pos = np.array([p.positions for p in m.points]) if m.points else np.zeros((0, 0))
         with self.lock:
             self.names = self.names or list(m.joint_names)

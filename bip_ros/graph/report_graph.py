@@ -187,9 +187,9 @@ def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, res
                   timing: ScenarioTiming | None = None, describe=None,
                   log=None) -> GraphScenarioRun:
     """Start the graph (``run``: ``graph.handshake.RunOptions``) and run each
-    ``(partner description, label)`` one after the other; see the module doc. ``convert(index, window)`` turns scenario
-    ``index``'s window into a value and a problem (None when usable); ``describe(value)``
-    makes the per-scenario log line."""
+    ``(partner description, label)`` one after the other; see the module doc.
+    ``convert(index, window)`` turns scenario ``index``'s window into a value and a problem
+    (None when usable); ``describe(value)`` makes the per-scenario log line."""
     from bip_ros.graph.handshake import start_graph
 
     timing = timing or ScenarioTiming()

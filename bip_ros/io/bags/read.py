@@ -18,6 +18,7 @@ import numpy as np
 
 from ...paths import natural_key
 from ..recording import Recording
+from ..stamps import ns_to_sec_array, parts_to_ns
 from ..timeseries import ResampleError, resample
 from .errors import BagError, BagRecoveryWarning, one_line
 from .raw import RawBag, custom_data, read_metadata_yaml
@@ -97,7 +98,7 @@ def _decode(raw: RawBag, topic: str) -> tuple[np.ndarray, np.ndarray, list[str]]
                 break  # a damaged tail: keep the prefix
             raise BagError(f'{raw.source}: topic {topic} message {k}: {one_line(exc)}') from None
         stamp = msg.header.stamp
-        stamps[k] = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+        stamps[k] = parts_to_ns(stamp.sec, stamp.nanosec)
         logs[k] = log_ns
         if msgtype == JOINT_STATE:
             msg_names = list(msg.name)
@@ -138,7 +139,7 @@ def _origin_ns(raw: RawBag, stamps: Iterable[np.ndarray]) -> int:
 
 
 def _relative(stamps: np.ndarray, origin: int) -> np.ndarray:
-    return (stamps - np.int64(origin)).astype(np.float64) / 1e9
+    return ns_to_sec_array(stamps, origin)
 
 
 def read_recording(bag_dir, hand_topic: str = HAND_TOPIC, reference_topic: str = REFERENCE_TOPIC,

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..recording import Recording
+from ..stamps import ns_to_parts, sec_to_ns_array
 from .errors import BagError, one_line
 from .qos import offered_qos
 from .schema import (HAND_TOPIC, JOINT_STATE, POINT_STAMPED, REFERENCE_TOPIC, START_TIME_KEY,
@@ -34,7 +35,10 @@ def _to_ns(t: np.ndarray, start_ns: int, what: str) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     if not np.all(np.isfinite(t)):
         raise BagError(f'{what}: times must be finite')
-    rel = np.round(t * 1e9).astype(np.int64)
+    try:
+        rel = sec_to_ns_array(t)
+    except ValueError as exc:
+        raise BagError(f'{what}: {exc}') from None
     ns = rel + np.int64(start_ns)
     if ns.size and (ns.min() < 0 or ns.max() >= 2**63 - 1):
         raise BagError(f'{what}: absolute stamps out of range (start {start_ns} ns)')
@@ -110,7 +114,7 @@ def write_recording(bag_dir, recording: Recording, start_time_ns: int | None = N
                     state_topic: str = STATE_TOPIC) -> Path:
     """Write ``recording`` as a rosbag2 directory (metadata version 9, MCAP storage).
 
-    Stamps (header and log time) are ``start_time_ns + round(t * 1e9)``; ``start_time_ns``
+    Stamps (header and log time) are ``start_time_ns`` + ``t`` in whole ns (nearest); ``start_time_ns``
     defaults to the current wall-clock time. ``recording.info`` goes into ``custom_data`` with
     :data:`START_TIME_KEY` added. The bag is written into a hidden sibling directory and renamed
     onto ``bag_dir`` when complete. Returns ``bag_dir`` as a Path.
@@ -167,8 +171,8 @@ def _serializer(frame_id: str, names: list[str]) -> Callable[[int, int, np.ndarr
     empty = np.zeros(0, dtype=np.float64)
 
     def header(ns: int):
-        return Header(stamp=Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000)),
-                      frame_id=frame_id)
+        sec, nanosec = ns_to_parts(ns)
+        return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
 
     def serialize(kind: int, ns: int, row: np.ndarray) -> bytes:
         if kind == 0:
