@@ -13,9 +13,17 @@
    through an ``AlphaBetaSmoother`` (reset to the rest pressures) and clamped to the muscle
    limits. ``run_interactions`` holds that reference for the 500 Hz PID + plant.
 
+When an interaction starts and ends is decided by the same rules as in ``bip_node``
+(:mod:`bip_ros.core.interaction`, ``BipPolicyConfig.interaction``): only while one runs are
+samples assimilated and trajectories planned; before the start and after the end the
+reference glides back to rest (the smoother node's behaviour on ``/bip/active`` False). The
+report runs :data:`REPORT_INTERACTION` with ``start_at`` 0: started at the go signal (t = 0),
+like ``bip-ros report --graph`` calling ``/bip_node/start``, and not ended by the rules inside
+the window (only a partner lost for 2 s ends it), so its filter runs over the whole window.
+
 Everything the report plots is kept in ``history``: one ``TraceSample`` row per assimilated
-sample (phase, phase velocity and their stds) and one ``InferenceStep`` per re-plan with its
-predicted trajectory.
+sample (phase, phase velocity and their stds), one ``InferenceStep`` per re-plan with its
+predicted trajectory, and the interaction's start/end ``events``.
 """
 from __future__ import annotations
 
@@ -25,10 +33,12 @@ import numpy as np
 
 from bip_ros.params import MuscleSet
 from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.interaction import Event, Interaction, InteractionConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.smoother import AlphaBetaSmoother
 
-__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'BipPolicyConfig', 'InferenceStep', 'PolicyHistory', 'BipPolicy']
+__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'REPORT_INTERACTION', 'BipPolicyConfig', 'InferenceStep',
+           'PolicyHistory', 'BipPolicy']
 
 
 DEFAULT_PHASE_ACCEL_NOISE = 1e-4
@@ -36,6 +46,19 @@ DEFAULT_PHASE_ACCEL_NOISE = 1e-4
 ``FilterConfig`` default (1e-3): with 1e-3 the phase velocity collapses to ~0 at the end of
 slow reaches (the hand decelerates, then holds still, and nothing moves the phase on), so
 slow interactions stall near phase 0.3; 1e-4 keeps the velocity the reach built up."""
+
+
+REPORT_INTERACTION = InteractionConfig(
+    start_threshold_m=1.0,       # never starts by itself (the reach is < 0.7 m): started at the go
+    pre_start_s=0.0,             # the filter starts at the go signal
+    max_jump_m=0.15,
+    tracking_timeout_s=2.0,      # a partner lost for 2 s ends it (a stalled timer is not a loss)
+    end_phase=1.0, end_still_s=30.0,          # never completes inside the 10 s window
+    still_radius_m=0.02,
+    max_duration_s=0.0, stall_timeout_s=0.0,  # the window is the duration
+    stall_min_progress=0.01)
+"""The interaction rules of ``bip-ros report`` (core path and ``--graph``): the runner starts
+each interaction at its go signal and the window ends it."""
 
 
 def _default_filter_config() -> FilterConfig:
@@ -56,6 +79,9 @@ class BipPolicyConfig:
     beta: float = 0.1
     record_trajectories: bool = True  # keep every predicted trajectory in the history
     filter: FilterConfig = field(default_factory=_default_filter_config)
+    interaction: InteractionConfig = REPORT_INTERACTION   # start/end rules (bip_node's)
+    start_at: float | None = 0.0      # request a start at this time (the go signal); None: the
+    #                                   interaction starts only when the hand moves
 
     @property
     def replan_every(self) -> int:
@@ -91,6 +117,7 @@ class PolicyHistory:
     steps: list = field(default_factory=list)
     ref_t: list = field(default_factory=list)
     target: list = field(default_factory=list)    # trajectory sampled before smoothing
+    events: list = field(default_factory=list)    # interaction starts/ends (interaction.Event)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The per-sample trace as arrays."""
@@ -130,18 +157,61 @@ class BipPolicy:
         self.reset()
 
     def reset(self) -> None:
-        """A new interaction: filter back to the prior, smoother and robot at rest."""
+        """A new partner: filter back to the prior, smoother and robot at rest, interaction
+        idle (started again at ``config.start_at``)."""
         self.filter.reset()
         self.smoother.reset(self._rest)
         self.history = PolicyHistory()
+        self.interaction = Interaction(self.config.interaction)
+        self._start_pending = self.config.start_at
         self._n_seen = 0
         self._last_sample_t: float | None = None
         self._last_call_t: float | None = None
         self._traj: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, times, values
 
+    # ------------------------------------------------------------------ the interaction
+    def _request_due_start(self, t: float) -> None:
+        if self._start_pending is not None and t >= self._start_pending:
+            t_go, self._start_pending = self._start_pending, None
+            self._apply(self.interaction.request_start(t_go))
+
+    def _apply(self, ev: Event | None) -> None:
+        """Act on an interaction event: a start resets the filter and assimilates the
+        pre-start samples (dt as in bip_node); an end drops the trajectory (-> rest)."""
+        if ev is None:
+            return
+        self.history.events.append(ev)
+        if ev.ended:
+            self._traj = None
+            return
+        self.filter.reset()
+        prev = None
+        for stamp, y in ev.samples:
+            dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
+            self._record(stamp, np.asarray(y, float), min(max(dt, 0.0), 0.5))
+            prev = stamp
+
+    def _sample(self, t: float, y: np.ndarray) -> None:
+        """One 30 Hz hand sample (a NaN row: a tracking dropout) through the interaction."""
+        it = self.interaction
+        self._request_due_start(t)
+        valid = bool(np.all(np.isfinite(y)))
+        if it.active:
+            self._assimilate(t, y)
+            if valid:
+                self._apply(it.observe(t, y, self.filter.phase))
+        else:
+            self._last_sample_t = t
+            if valid:
+                self._apply(it.observe(t, y))
+        self._apply(it.tick(t))
+
     # ------------------------------------------------------------------ the loop
     def _assimilate(self, t: float, y: np.ndarray) -> None:
         dt = 0.0 if self._last_sample_t is None else max(t - self._last_sample_t, 0.0)
+        self._record(t, y, dt)
+
+    def _record(self, t: float, y: np.ndarray, dt: float) -> None:
         if np.all(np.isfinite(y)):
             self.filter.assimilate(y, dt)
         else:
@@ -183,10 +253,11 @@ class BipPolicy:
         hand_t = np.asarray(hand_t, float)
         hand = np.asarray(hand, float).reshape(-1, 3)
         for k in range(self._n_seen, hand_t.shape[0]):
-            self._assimilate(float(hand_t[k]), hand[k])
+            self._sample(float(hand_t[k]), hand[k])
             self._n_seen += 1
-            if (self._n_seen - 1) % self._every == 0:   # samples 0, every, 2 every, ...
-                self._replan(float(hand_t[k]))
+            if self.interaction.active and (self._n_seen - 1) % self._every == 0:
+                self._replan(float(hand_t[k]))        # samples 0, every, 2 every, ...
+        self._request_due_start(t)
         dt = 0.0 if self._last_call_t is None else t - self._last_call_t
         self._last_call_t = t
         target = self._target(t)
