@@ -1,4 +1,5 @@
-"""The one entry-point shape of every node (:func:`run`) and the executor it spins on."""
+"""The one entry-point shape of every node (:func:`run`), the start-up of lifecycle nodes
+(:func:`bring_up`) and the executor they spin on."""
 from __future__ import annotations
 
 import os
@@ -15,6 +16,15 @@ from rclpy.node import Node
 
 class StartupError(Exception):
     """A node cannot start (bad parameter, missing file); main() logs one line and exits 2."""
+
+
+class TransitionFailed(StartupError):
+    """A lifecycle transition driven by :func:`bring_up` failed. ``logged``: the node has
+    logged why already (its ``transition_error``), so :func:`run` prints nothing more."""
+
+    def __init__(self, message: str, logged: bool = False) -> None:
+        super().__init__(message)
+        self.logged = logged
 
 
 def require(cond: bool, message: str) -> None:
@@ -36,14 +46,40 @@ def make_executor():
     return rclpy.executors.SingleThreadedExecutor()
 
 
+def bring_up(node: Node) -> bool:
+    """Configure and activate a lifecycle node whose ``autostart`` parameter is true (what
+    ``run`` does after construction, and in-process tests through this same function).
+
+    Returns whether it did (False: not a lifecycle node, or ``autostart`` false: a lifecycle
+    manager drives it). Raises :class:`TransitionFailed` when a transition does not succeed;
+    the message is the node's ``transition_error`` when it set one.
+    """
+    from rclpy.lifecycle import Node as LifecycleNode
+    from rclpy.lifecycle import TransitionCallbackReturn
+
+    if not isinstance(node, LifecycleNode):
+        return False
+    if not (node.has_parameter('autostart') and node.get_parameter('autostart').value):
+        return False
+    for transition in ('configure', 'activate'):
+        ret = getattr(node, f'trigger_{transition}')()
+        if ret != TransitionCallbackReturn.SUCCESS:
+            why = str(getattr(node, 'transition_error', '') or '')
+            raise TransitionFailed(why or f'{node.get_name()}: {transition} failed',
+                                   logged=bool(why))
+    return True
+
+
 def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int:
     """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
 
     rclpy's own signal handler would invalidate the context on SIGINT before ``close()``
     runs; here SIGINT and SIGTERM only set a flag that ends the spin loop, so
     ``close()`` runs with a live context (the driver ramps to safe and vents there), then
-    the node is destroyed and rclpy shut down. A command line that rcl refuses (an
-    unparseable ``--params-file``) and a :class:`StartupError` give one line and exit 2.
+    the node is destroyed and rclpy shut down. A lifecycle node with ``autostart`` is brought
+    to active (:func:`bring_up`) before spinning. A command line that rcl refuses (an
+    unparseable ``--params-file``), a :class:`StartupError` and a failed start-up transition
+    give one line and exit 2.
     """
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.signals import SignalHandlerOptions
@@ -72,6 +108,7 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
     code = 0
     try:
         node = make_node()
+        bring_up(node)
         executor = make_executor()
         executor.add_node(node)
         # Wake at least every 0.2 s to see the stop flag (rclpy's own signal handler, which
@@ -79,7 +116,8 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.2)
     except StartupError as exc:
-        print(f'[ERROR] {exc}', file=sys.stderr)
+        if not getattr(exc, 'logged', False):
+            print(f'[ERROR] {exc}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

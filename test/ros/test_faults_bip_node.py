@@ -25,6 +25,7 @@ from bip_ros.ros.convert import now_sec, sec_to_stamp, stamp_to_sec, trajectory_
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS  # noqa: E402
 from bip_ros.ros.nodes.bip_node import BipNode  # noqa: E402
 from bip_ros.ros.nodes.smoother import Smoother  # noqa: E402
+from bip_ros.ros.runtime import bring_up  # noqa: E402
 from bip_ros.sim.partner import Partner, PartnerConfig, lead_goal, make_participants  # noqa: E402
 
 SUMMARY = FaultSummary()
@@ -45,6 +46,7 @@ class Rig:
 
     def __init__(self):
         self.bip = BipNode()
+        assert bring_up(self.bip)            # what run() does: autostart -> active
         self.smoother = Smoother()
         self.m = self.bip.muscles
         n = self.node = rclpy.create_node('bip_faults_test')

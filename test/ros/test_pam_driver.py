@@ -2,6 +2,7 @@
 hostile inputs dropped and counted, limits never violated."""
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -21,6 +22,7 @@ from bip_ros.control.watchdog import SafetyState  # noqa: E402
 from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp  # noqa: E402
 from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
 from bip_ros.ros.nodes.pam_driver import PamDriver  # noqa: E402
+from bip_ros.ros.runtime import bring_up  # noqa: E402
 
 SUMMARY = FaultSummary()
 
@@ -41,11 +43,13 @@ class Rig:
         overrides = [Parameter('backend', value=backend), Parameter('recover_hold_s', value=0.2),
                      Parameter('ramp_time_s', value=0.5)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
-        self.driver = PamDriver(parameter_overrides=overrides)
-        self.m = self.driver.muscles
         self.node = rclpy.create_node('pam_driver_test')
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
         self.sensor_pub = self.node.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
+        self.driver = PamDriver(parameter_overrides=overrides)
+        self.m = self.driver.muscles
+        with sensor_feed(self) if backend == 'sim' else contextlib.nullcontext():
+            bring_up(self.driver)        # configure checks the sensors: sim needs /pam/sensor
         self.states = []
         self.node.create_subscription(JointState, '/pam/state',
                                       lambda msg: self.states.append(
@@ -119,6 +123,30 @@ class Rig:
         self.ex.remove_node(self.node)
         self.driver.destroy_node()
         self.node.destroy_node()
+
+
+class sensor_feed:
+    """Publish ``values`` (default: rest) on /pam/sensor at 200 Hz from a thread while in the
+    ``with`` block: the driver's configure waits for a valid measurement, as it waits for
+    sim_plant in the graph."""
+
+    def __init__(self, rig, values=None):
+        self.rig = rig
+        self.values = rig.m.rest_pa if values is None else values
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.wait(0.005):
+            self.rig.sensor_pub.publish(self.rig.ref_msg(self.values))
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(1.0)
 
 
 @pytest.fixture

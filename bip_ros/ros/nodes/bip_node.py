@@ -6,25 +6,24 @@ Every ``/human/right_hand`` observation that passes validation is assimilated as
 phase 1, one point every ``trajectory_dt`` s) at ``publish_rate_hz`` or after every
 observation (``publish_on_observation``).
 
-Interaction logic (``/bip/active``, latched):
-- idle: the first accepted hand position is the initial one; an interaction starts when the
-  hand moves more than ``start_threshold_m`` from it, or on ``/bip_node/start``. The filter is
-  reset and first fed the observations of the last ``pre_start_s`` s (the still hand before
-  the reach is part of the demonstrations).
-- it ends (active False) when tracking is lost (``/human/tracking`` False, or no valid hand
-  for ``tracking_timeout_s``), on ``/bip_node/reset``, or when the phase reaches
-  ``end_phase`` and the hand has stayed within ``still_radius_m`` for ``end_still_s``; the
-  node is then ready for the next one. A hand that jumps more than ``max_jump_m`` between two
-  samples while idle (a new track) re-captures the initial position.
+Interaction logic (``/bip/active``, latched): :mod:`bip_ros.core.interaction`, the rules the
+simulator's closed loop runs too. Idle: an interaction starts when the hand moves more than
+``start_threshold_m`` from its initial position, or on ``/bip_node/start``; the filter is
+reset and first fed the observations of the last ``pre_start_s`` s. It ends (active False)
+when tracking is lost (``/human/tracking`` False, or no valid hand for
+``tracking_timeout_s``), on ``/bip_node/reset``, when the phase reaches ``end_phase`` and the
+hand has stayed within ``still_radius_m`` for ``end_still_s``, after ``max_duration_s``, or
+when the phase advanced less than ``stall_min_progress`` in ``stall_timeout_s``.
 
 Lifecycle: configure loads the model (``model_path``) and checks it against the muscle set;
 publishers, subscriptions, services and timers are created there and destroyed on
-cleanup/shutdown. With ``autostart`` (default) the node configures and activates itself.
+cleanup/shutdown. The node does not drive its own transitions: ``ros.runtime.run`` (plain
+``ros2 run``, the launch file) brings it to active when ``autostart`` is true (the default);
+otherwise a lifecycle manager or ``ros2 lifecycle set`` does.
 """
 from __future__ import annotations
 
 import collections
-import math
 import time
 from pathlib import Path
 
@@ -40,11 +39,12 @@ from trajectory_msgs.msg import JointTrajectory
 from bip_ros import paths
 from bip_ros.control.validation import (RateGuard, StampChecker, ThrottledCounter,
                                         ValidationError, check_vector)
+from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
 from bip_ros.ros.convert import TrajectoryBuilder, now_sec, sec_to_stamp, stamp_to_sec
 from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
-from bip_ros.ros.runtime import StartupError, run
+from bip_ros.ros.runtime import run
 
 PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
 
@@ -116,12 +116,20 @@ class BipNode(LifecycleNode):
         p['measurement_noise_scale'] = declare(self, 'measurement_noise_scale', 1.0,
                                                'scales the model\'s observation noise',
                                                lo=1e-6, hi=1e6)
+        p['max_duration_s'] = declare(self, 'max_duration_s', 60.0,
+                                      'longest interaction (s); 0: no limit', lo=0.0, hi=3600.0)
+        p['stall_timeout_s'] = declare(self, 'stall_timeout_s', 10.0,
+                                       'no phase progress this long ends it (s); 0: off',
+                                       lo=0.0, hi=3600.0)
+        p['stall_min_progress'] = declare(self, 'stall_min_progress', 0.01,
+                                          'phase progress that counts for stall_timeout_s',
+                                          lo=0.0, hi=1.0)
         self.p = p
         reject_changes(self, {'publish_rate_hz': positive, 'trajectory_dt': positive})
         self.add_on_set_parameters_callback(self._on_params)
         self.model = None
         self.filter = None
-        self._config_error = ''
+        self.transition_error = ''      # why the last transition failed (logged; runtime reads it)
         self._entities: list = []
         self._active_lc = False
         self.pub_traj = None
@@ -133,11 +141,6 @@ class BipNode(LifecycleNode):
         self.accepted = 0
         self.interactions = 0
         self._reset_interaction_state()
-        if p['autostart']:
-            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                raise StartupError(self._config_error or 'bip_node: configure failed')
-            if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
-                raise StartupError('bip_node: activate failed')
 
     # ------------------------------------------------------------------ params
     def _on_params(self, params):
@@ -147,6 +150,7 @@ class BipNode(LifecycleNode):
                 self.p[prm.name] = prm.value
         if self._active_lc and any(prm.name == 'publish_rate_hz' for prm in params):
             self._make_publish_timer()
+        self.interaction.update_config(InteractionConfig.from_mapping(self.p))
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ lifecycle
@@ -166,10 +170,10 @@ class BipNode(LifecycleNode):
             filt = BipFilter(model, cfg)
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
             line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            self._config_error = line if line.startswith(str(path)) else f'{path}: {line}'
-            if not self.p['autostart']:     # with autostart main() prints the one line
-                self.get_logger().error(f'configure refused: {self._config_error}')
+            self.transition_error = line if line.startswith(str(path)) else f'{path}: {line}'
+            self.get_logger().error(f'configure refused: {self.transition_error}')
             return TransitionCallbackReturn.FAILURE
+        self.transition_error = ''
         self.model, self.filter = model, filt
         self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
         self.guard = RateGuard(float(self.p['max_rate_hz']), burst=30)
@@ -233,7 +237,7 @@ class BipNode(LifecycleNode):
         return ret
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
-        self._end('deactivated')
+        self._apply(self.interaction.reset(now_sec(self), Reason.DEACTIVATED))
         self._active_lc = False
         if self.pub_timer is not None:
             self.destroy_timer(self.pub_timer)
@@ -248,17 +252,15 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ interaction state
     def _reset_interaction_state(self) -> None:
-        self.active = False
+        self.interaction = Interaction(InteractionConfig.from_mapping(self.p))
         self._active_published = None
-        self.initial = None
-        self.prev_y = None
         self.last_stamp = None          # stamp of the last accepted observation
-        self.last_rx = None             # node clock when it arrived
-        self.tracking = True
-        self.anchor = None
-        self.still_since = None
-        self.buffer: collections.deque = collections.deque()
         self.fresh = False              # an observation since the last trajectory
+
+    @property
+    def active(self) -> bool:
+        """An interaction is running."""
+        return self.interaction.active
 
     def _publish_active(self, value: bool, force: bool = False) -> None:
         if force or self._active_published != value:
@@ -266,35 +268,28 @@ class BipNode(LifecycleNode):
             if self.pub_traj is not None:
                 self.pub_active.publish(Bool(data=bool(value)))
 
-    def _start(self, why: str) -> None:
-        if self.active:
+    def _apply(self, ev: Event | None) -> None:
+        """Act on an interaction event: a start resets the filter and assimilates the
+        pre-start observations; either publishes ``/bip/active`` and logs one line."""
+        if ev is None:
+            return
+        if ev.ended:
+            self._publish_active(False)
+            self.get_logger().info(f'interaction {self.interactions} ended ({ev.reason.value}: '
+                                   f'{ev.detail}) at phase {self.filter.phase:.3f}')
             return
         self.filter.reset()
-        self.active = True
         self.interactions += 1
-        items = list(self.buffer)
         prev = None
-        for stamp, y in items:
+        for stamp, y in ev.samples:
             dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
-            self.filter.assimilate(y, min(max(dt, 0.0), 0.5))
+            self.filter.assimilate(np.asarray(y, float), min(max(dt, 0.0), 0.5))
             prev = stamp
-        self.buffer.clear()
-        self.anchor, self.still_since = None, None
         self._publish_active(True)
-        self.get_logger().info(f'interaction {self.interactions} started ({why}; '
-                               f'{len(items)} earlier samples)')
-        if items:
+        self.get_logger().info(f'interaction {self.interactions} started ({ev.detail}; '
+                               f'{len(ev.samples)} earlier samples)')
+        if ev.samples:
             self._publish_phase()
-
-    def _end(self, why: str) -> None:
-        if not self.active:
-            return
-        self.active = False
-        self._publish_active(False)
-        self.initial = None
-        self.buffer.clear()
-        self.get_logger().info(f'interaction {self.interactions} ended ({why}) at phase '
-                               f'{self.filter.phase:.3f}')
 
     # ------------------------------------------------------------------ inputs
     def _drop(self, reason: str, text: str, now: float) -> None:
@@ -323,57 +318,29 @@ class BipNode(LifecycleNode):
         self.accepted += 1
         self.hand_rate.tick()
         dt = stamp - self.last_stamp if self.last_stamp is not None else None
-        self.last_stamp, self.last_rx = stamp, now
+        self.last_stamp = stamp
         self._hand_stamp_msg = msg.header.stamp
-        if not self.tracking:
-            return
-        if self.active:
-            self.filter.assimilate(y, min(max(dt if dt is not None else 0.0, 0.0), 0.5))
-            self._publish_phase()
-            self.fresh = True
-            self._check_end(stamp, y)
-            if self.active and self.p['publish_on_observation']:
-                self._publish_trajectory()
-        else:
-            self._idle_observation(stamp, y)
-        self.prev_y = y
+        self._observe(stamp, y, now, dt)
 
-    def _idle_observation(self, stamp: float, y: np.ndarray) -> None:
-        if self.prev_y is not None and np.linalg.norm(y - self.prev_y) > self.p['max_jump_m']:
-            self.initial = None            # a new track (person re-acquired / reset)
-            self.buffer.clear()
-        if self.initial is None:
-            self.initial = y.copy()
-        self.buffer.append((stamp, y))
-        while self.buffer and stamp - self.buffer[0][0] > self.p['pre_start_s']:
-            self.buffer.popleft()
-        if np.linalg.norm(y - self.initial) > self.p['start_threshold_m']:
-            self._start(f'hand moved {np.linalg.norm(y - self.initial):.3f} m')
-
-    def _check_end(self, stamp: float, y: np.ndarray) -> None:
-        if self.anchor is None or np.linalg.norm(y - self.anchor) > self.p['still_radius_m']:
-            self.anchor, self.still_since = y.copy(), stamp
+    def _observe(self, stamp: float, y: np.ndarray, now: float, dt: float | None) -> None:
+        """A valid hand observation through the interaction rules (and the filter)."""
+        it = self.interaction
+        if not (it.active and it.tracking):
+            self._apply(it.observe(stamp, y, now=now))
             return
-        if (self.filter.phase >= self.p['end_phase']
-                and stamp - self.still_since >= self.p['end_still_s']):
-            self._end(f'phase {self.filter.phase:.3f}, hand still for '
-                      f'{stamp - self.still_since:.1f} s')
+        self.filter.assimilate(y, min(max(dt if dt is not None else 0.0, 0.0), 0.5))
+        self._publish_phase()
+        self.fresh = True
+        self._apply(it.observe(stamp, y, self.filter.phase, now=now))
+        if it.active and self.p['publish_on_observation']:
+            self._publish_trajectory()
 
     def _on_tracking(self, msg: Bool) -> None:
-        was = self.tracking
-        self.tracking = bool(msg.data)
-        if was and not self.tracking:
-            self._end('tracking lost (/human/tracking)')
-        if not was and self.tracking:
-            self.initial, self.prev_y = None, None
-            self.buffer.clear()
+        self._apply(self.interaction.set_tracking(bool(msg.data), now_sec(self)))
 
     def _supervise(self) -> None:
-        if not self._active_lc or not self.active:
-            return
-        now = now_sec(self)
-        if self.last_rx is None or now - self.last_rx > self.p['tracking_timeout_s']:
-            self._end(f'tracking lost (no valid hand for {self.p["tracking_timeout_s"]} s)')
+        if self._active_lc:
+            self._apply(self.interaction.tick(now_sec(self)))
 
     # ------------------------------------------------------------------ outputs
     def _publish_phase(self) -> None:
@@ -408,17 +375,17 @@ class BipNode(LifecycleNode):
             resp.success, resp.message = False, 'bip_node is not active'
         elif self.active:
             resp.success, resp.message = False, 'an interaction is running already'
+        elif not self.interaction.tracking:
+            resp.success, resp.message = False, 'tracking lost (/human/tracking False)'
         else:
-            self._start('/bip_node/start')
+            self._apply(self.interaction.request_start(now_sec(self)))
             resp.success, resp.message = True, f'interaction {self.interactions} started'
         return resp
 
     def _srv_reset(self, req, resp):
-        self._end('reset')
+        self._apply(self.interaction.reset(now_sec(self)))
         if self.filter is not None:
             self.filter.reset()
-        self.initial, self.prev_y = None, None
-        self.buffer.clear()
         resp.success, resp.message = True, 'reset; waiting for the next interaction'
         return resp
 
@@ -433,8 +400,10 @@ class BipNode(LifecycleNode):
     def _diag_filter(self):
         f = self.filter
         b = np.array(self._build_times) if self._build_times else np.zeros(1)
+        last = self.interaction.last_event
         return Diagnostics.OK, 'active' if self.active else 'idle', {
             'active': self.active, 'interactions': self.interactions,
+            'last_event': f'{last.kind.value}: {last.reason.value}' if last else 'none',
             'phase': f.phase, 'phase_velocity': f.phase_velocity,
             'trajectory_rate_hz': self.traj_rate.rate(),
             'trajectory_ms_p50': float(np.percentile(b, 50)),

@@ -12,11 +12,32 @@ Every tick of a dedicated deadline thread (:class:`bip_ros.control.loop.Deadline
 4. ``clamp_valve`` to ``[out_min, min(out_max, max_pa + valve_headroom_pa)]`` per muscle;
 5. write: ``/pam/valve_command`` (``sim``) or ``ValveIO.write_valves`` (``internal``/``hardware``).
 
-``/pam/state`` (measured Pa) is published at ``state_rate_hz``. Services ``~/estop`` latches the
-e-stop, ``~/reset_estop`` releases it (refused with the list of faults while any persists).
-``close()`` (on shutdown) latches the e-stop, lets the loop ramp to safe (at most
-``shutdown_timeout_s``), stops the loop (no valve command after that), then ``vent()`` and
-``close()`` on the ValveIO. See docs/SAFETY.md and docs/VALVE_IO.md.
+``/pam/state`` (measured Pa) is published by the loop at ``state_rate_hz``. Services ``~/estop``
+latches the e-stop, ``~/reset_estop`` releases it (refused with the list of faults while any
+persists). See docs/SAFETY.md and docs/VALVE_IO.md.
+
+Lifecycle (a managed node; ``autostart``, the default, lets ``ros.runtime.run`` bring it to
+active, as ``ros2 run`` and the launch file do):
+
+- constructor: parameters only; nothing is opened, no loop, ``/diagnostics`` says
+  ``unconfigured``.
+- configure: builds the safety chain and the PID, opens the ValveIO (``internal``,
+  ``hardware``) or subscribes ``/pam/sensor`` (``sim``), and checks that the sensors deliver
+  a valid measurement within ``configure_timeout_s`` (refused otherwise: device vented and
+  closed). No valve is commanded.
+- activate: subscribes ``/pam/reference`` and starts the 500 Hz loop (the command starts at
+  the measured pressures and follows the reference once it is fresh for ``recover_hold_s``).
+- deactivate: drops ``/pam/reference`` (the reference is stale at once, so the supervisor
+  ramps to the safe pressure) and waits for the ramp (at most ``shutdown_timeout_s``); the
+  loop **keeps running and holds the safe pressure** closed-loop, with the overpressure latch
+  and the stale-measurement watchdog still armed and ``/pam/state`` still published. (A
+  stopped loop would leave the muscles open-loop at the valves' last set point, unwatched.)
+  Activate again to follow references.
+- cleanup / shutdown (``close()`` at exit): latches the e-stop, lets a running loop ramp to
+  safe (at most ``shutdown_timeout_s``), stops the loop (no valve command after that), then
+  ``vent()`` and ``close()`` on the ValveIO, and destroys the topics and services.
+- an exception in any transition (and ``on_error``) ends in that same safe state, vented and
+  closed, unconfigured.
 """
 from __future__ import annotations
 
@@ -25,7 +46,10 @@ import threading
 import time
 
 import numpy as np
-from rclpy.node import Node
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.publisher import Publisher
+from rclpy.service import Service
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -65,7 +89,10 @@ def _load_valve_io(spec: str, names) -> ValveIO:
         raise StartupError(f'valve_io {spec!r} failed to open: {exc}') from None
 
 
-class PamDriver(Node):
+class PamDriver(LifecycleNode):
+    """The pressure driver (module doc). ``valve_io``: a ValveIO used instead of the
+    backend's own for the first configuration (tests); vented and closed like any other."""
+
     def __init__(self, valve_io: ValveIO | None = None, **kwargs) -> None:
         super().__init__('pam_driver', **kwargs)
         self.muscles = m = declare_muscles(self)
@@ -148,6 +175,11 @@ class PamDriver(Node):
         p['diagnostics_period_s'] = declare(self, 'diagnostics_period_s', 1.0,
                                             '/diagnostics period, s', read_only=True, lo=0.05,
                                             hi=60.0)
+        p['autostart'] = declare(self, 'autostart', True,
+                                 'configure and activate at start (plain ros2 run)', read_only=True)
+        p['configure_timeout_s'] = declare(
+            self, 'configure_timeout_s', 10.0, 'configure waits this long for a valid pressure '
+            'measurement, s', read_only=True, lo=0.1, hi=600.0)
         self.p = p
         for lo_name, hi_name in (('out_min', 'out_max'), ('sensor_min_pa', 'sensor_max_pa')):
             require(p[lo_name] < p[hi_name], f"parameters '{lo_name}' < '{hi_name}' required "
@@ -156,61 +188,29 @@ class PamDriver(Node):
                 'min_pressure_pa')
         require(p['i_limit'] >= 0, "parameter 'i_limit' must be >= 0")
 
-        # ---- safety chain and controller
-        try:
-            self.limiter = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s, m.rest_pa,
-                                           max_dt_s=max(0.05, 2.0 / p['rate_hz']))
-            self.supervisor = SafetySupervisor(
-                self.limiter, p['reference_timeout_s'], p['state_timeout_s'], p['ramp_time_s'],
-                p['recover_hold_s'], overpressure_pa=m.max_pa + p['overpressure_margin_pa'])
-            self.pid = PidController(p['kp'], p['ki'], p['kd'], p['out_min'], p['out_max'],
-                                     p['i_limit'], kff=p['kff'], n=m.n)
-        except ValueError as exc:
-            raise StartupError(f'pam_driver: {exc}') from None
-        self.valve_lo = np.full(m.n, p['out_min'])
-        self.valve_hi = np.minimum(p['out_max'], m.max_pa + p['valve_headroom_pa'])
         self.backend = p['backend']
-        if self.backend == 'hardware' and valve_io is None:
-            require(bool(p['valve_io_class']), "backend 'hardware' needs parameter "
-                    "'valve_io_class' ('package.module:Class')")
-            valve_io = _load_valve_io(p['valve_io_class'], m.names)
-        elif self.backend == 'internal' and valve_io is None:
-            try:
-                valve_io = LoopbackValveIO(m.names, PlantParams.load(), p0=m.rest_pa,
-                                           safe_pa=m.rest_pa, seed=int(p['internal_seed']))
-            except (ConfigError, FileNotFoundError) as exc:
-                raise StartupError(f'internal plant: {exc}') from None
-        self.valve_io = valve_io if self.backend != 'sim' else None
+        self._given_valve_io = valve_io
+        self.valve_io: ValveIO | None = None
+        self._io_open = False           # valve_io opened and not yet vented + closed
+        self.limiter: PressureLimiter | None = None
+        self.supervisor: SafetySupervisor | None = None
+        self.pid: PidController | None = None
+        self.loop: DeadlineLoop | None = None
+        self.lifecycle_state = 'unconfigured'   # + 'inactive', 'holding', 'active', 'finalized'
+        self.transition_error = ''      # why the last transition failed (logged; runtime reads it)
+        self._ros: dict = {}            # topics and services of the configured node
 
         # ---- shared state (callbacks <-> loop thread), guarded by _lock
         self._lock = threading.Lock()
-        self._ref: np.ndarray | None = None
-        self._meas: np.ndarray | None = None
-        self._meas_new = False
-        self._meas_stamp: float | None = None
-        self._initialised = False
-        self._closed = False
+        self._reset_shared_state()
         self.drops = DropLog(self)
         self._ref_guard = RateGuard(p['reference_max_rate_hz'], burst=5)
         self._sensor_guard = RateGuard(p['sensor_max_rate_hz'], burst=50)
         self._ref_stamps = StampChecker(p['max_future_s'], p['reference_max_age_s'])
         self._sensor_stamps = StampChecker(p['max_future_s'], p['sensor_max_age_s'])
-        self.last_valve_command: np.ndarray | None = None
-        self.last_target: np.ndarray | None = None
-        self.valve_commands_sent = 0
         self.tick_hook = None     # tests: fn(now, target, cmd, state) from the loop thread
         self._state_period = 1.0 / p['state_rate_hz']
-        self._next_state_t = 0.0
 
-        # ---- ROS interfaces
-        self.state_pub = self.create_publisher(JointState, '/pam/state', SENSOR_QOS)
-        self.valve_pub = (self.create_publisher(JointState, '/pam/valve_command', SENSOR_QOS)
-                          if (self.backend == 'sim' or p['publish_valve_command']) else None)
-        self.create_subscription(JointState, '/pam/reference', self._on_reference, RELIABLE_QOS)
-        if self.backend == 'sim':
-            self.create_subscription(JointState, '/pam/sensor', self._on_sensor, SENSOR_QOS)
-        self.create_service(Trigger, '~/estop', self._on_estop)
-        self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
         reject_changes(self, {
             'kp': finite_at_least(0.0), 'ki': finite_at_least(0.0), 'kd': finite_at_least(0.0),
             'reference_timeout_s': finite_at_least(0.01), 'state_timeout_s':
@@ -219,22 +219,31 @@ class PamDriver(Node):
         if hasattr(self, 'add_post_set_parameters_callback'):
             self.add_post_set_parameters_callback(self._apply_params)
         self.diagnostics = Diagnostics(self, p['diagnostics_period_s'])
+        self.diagnostics.add('lifecycle', self._diag_lifecycle)
         self.diagnostics.add('control loop', self._diag_loop)
         self.diagnostics.add('safety', self._diag_safety)
         self.diagnostics.add('inputs', self._diag_inputs)
 
-        self.loop = DeadlineLoop(1.0 / p['rate_hz'], self._tick,
-                                 max_late_periods=p['max_late_periods'], name='pam_driver-500Hz',
-                                 on_error=self._on_loop_error)
-        self.loop.start()
-        self.get_logger().info(
-            f'pam_driver: backend {self.backend}, {m.n} muscles, {p["rate_hz"]:g} Hz; time to '
-            f'safe <= {self.time_to_safe_bound_s():.3f} s after the last reference')
+    def _reset_shared_state(self) -> None:
+        self._ref: np.ndarray | None = None
+        self._meas: np.ndarray | None = None
+        self._meas_new = False
+        self._meas_stamp: float | None = None
+        self._initialised = False
+        self._closed = False
+        self.last_valve_command: np.ndarray | None = None
+        self.last_target: np.ndarray | None = None
+        self.valve_commands_sent = 0
+        self._next_state_t = 0.0
 
     # ------------------------------------------------------------------ parameters
     def _apply_params(self, params) -> None:
         with self._lock:
             for prm in params:
+                if prm.name in self.p:
+                    self.p[prm.name] = prm.value       # the next configure builds with it
+                if self.supervisor is None:
+                    continue
                 if prm.name in ('kp', 'ki', 'kd'):
                     getattr(self.pid, prm.name)[:] = float(prm.value)
                 elif prm.name == 'reference_timeout_s':
@@ -251,6 +260,199 @@ class PamDriver(Node):
         tick = 1.0 / self.p['rate_hz']
         return (self.supervisor.reference.timeout_s + 2 * tick
                 + self.supervisor.time_to_safe_bound_s())
+
+    # ------------------------------------------------------------------ lifecycle
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        return self._transition('configure', self._configure, 'inactive')
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        return self._transition('activate', self._activate, 'active')
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        return self._transition('deactivate', self._deactivate, 'holding')
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        return self._transition('cleanup', lambda: self._go_safe('cleanup'), 'unconfigured')
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        return self._transition('shutdown', lambda: self._go_safe('shutdown'), 'finalized')
+
+    def on_error(self, state: State) -> TransitionCallbackReturn:
+        self._go_safe('error')
+        self.lifecycle_state = 'unconfigured'
+        return TransitionCallbackReturn.SUCCESS
+
+    def _transition(self, name: str, body, reached: str) -> TransitionCallbackReturn:
+        """Run a transition body. A refused configure (bad device, no sensor) -> FAILURE
+        (unconfigured); any other exception -> ERROR, so on_error makes it safe. Either way
+        the device ends vented and closed and the reason is logged (one line)."""
+        try:
+            body()
+        except (StartupError, ValveIOError, ConfigError, FileNotFoundError) as exc:
+            self._refused(name, str(exc))
+            if name == 'configure':
+                return TransitionCallbackReturn.FAILURE
+            return TransitionCallbackReturn.ERROR
+        except Exception as exc:  # noqa: BLE001 - any failure ends in the safe state
+            self._refused(name, f'{type(exc).__name__}: {exc}')
+            return TransitionCallbackReturn.ERROR
+        self.transition_error = ''
+        self.lifecycle_state = reached
+        return TransitionCallbackReturn.SUCCESS
+
+    def _refused(self, name: str, why: str) -> None:
+        line = why.splitlines()[0] if why else 'failed'
+        self.transition_error = line
+        self.get_logger().error(f'{name} failed: {line}; valves vented')
+        self._go_safe(name)
+        self.lifecycle_state = 'unconfigured'
+
+    def _configure(self) -> None:
+        p, m = self.p, self.muscles
+        try:
+            self.limiter = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s, m.rest_pa,
+                                           max_dt_s=max(0.05, 2.0 / p['rate_hz']))
+            self.supervisor = SafetySupervisor(
+                self.limiter, p['reference_timeout_s'], p['state_timeout_s'], p['ramp_time_s'],
+                p['recover_hold_s'], overpressure_pa=m.max_pa + p['overpressure_margin_pa'])
+            self.pid = PidController(p['kp'], p['ki'], p['kd'], p['out_min'], p['out_max'],
+                                     p['i_limit'], kff=p['kff'], n=m.n)
+        except ValueError as exc:
+            raise StartupError(f'pam_driver: {exc}') from None
+        self.valve_lo = np.full(m.n, p['out_min'])
+        self.valve_hi = np.minimum(p['out_max'], m.max_pa + p['valve_headroom_pa'])
+        with self._lock:
+            self._reset_shared_state()
+        self.valve_io = self._open_valve_io()
+        self._io_open = self.valve_io is not None
+        ros = self._ros
+        ros['state_pub'] = self.create_publisher(JointState, '/pam/state', SENSOR_QOS)
+        if self.backend == 'sim' or p['publish_valve_command']:
+            ros['valve_pub'] = self.create_publisher(JointState, '/pam/valve_command',
+                                                     SENSOR_QOS)
+        if self.backend == 'sim':
+            ros['sensor_sub'] = self.create_subscription(JointState, '/pam/sensor',
+                                                         self._on_sensor, SENSOR_QOS)
+        ros['estop'] = self.create_service(Trigger, '~/estop', self._on_estop)
+        ros['reset_estop'] = self.create_service(Trigger, '~/reset_estop', self._on_reset_estop)
+        self.loop = DeadlineLoop(1.0 / p['rate_hz'], self._tick,
+                                 max_late_periods=p['max_late_periods'], name='pam_driver-500Hz',
+                                 on_error=self._on_loop_error)
+        self._check_sensors()
+        self.get_logger().info(
+            f'pam_driver: backend {self.backend}, {m.n} muscles, {p["rate_hz"]:g} Hz; time to '
+            f'safe <= {self.time_to_safe_bound_s():.3f} s after the last reference')
+
+    @property
+    def state_pub(self):
+        return self._ros.get('state_pub')
+
+    @property
+    def valve_pub(self):
+        return self._ros.get('valve_pub')
+
+    def _open_valve_io(self) -> ValveIO | None:
+        m, p = self.muscles, self.p
+        if self._given_valve_io is not None:
+            return self._given_valve_io
+        if self.backend == 'hardware':
+            require(bool(p['valve_io_class']), "backend 'hardware' needs parameter "
+                    "'valve_io_class' ('package.module:Class')")
+            return _load_valve_io(p['valve_io_class'], m.names)
+        if self.backend == 'internal':
+            try:
+                return LoopbackValveIO(m.names, PlantParams.load(), p0=m.rest_pa,
+                                       safe_pa=m.rest_pa, seed=int(p['internal_seed']))
+            except (ConfigError, FileNotFoundError) as exc:
+                raise StartupError(f'internal plant: {exc}') from None
+        return None
+
+    def _check_sensors(self) -> None:
+        """Wait (at most ``configure_timeout_s``) for one valid pressure measurement."""
+        timeout = float(self.p['configure_timeout_s'])
+        deadline = time.monotonic() + timeout
+        lo, hi = self.p['sensor_min_pa'], self.p['sensor_max_pa']
+        why = 'nothing received'
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                if self.valve_io is not None:
+                    _, pa = self.valve_io.read_pressures()
+                    check_vector(pa, self.muscles.n, 'valve_io pressures', lo=lo, hi=hi)
+                    return
+                from rclpy.wait_for_message import wait_for_message
+                ok, msg = wait_for_message(JointState, self, '/pam/sensor',
+                                           qos_profile=SENSOR_QOS, time_to_wait=max(left, 0.0))
+                if ok:
+                    joint_values(msg.name, msg.position, self.muscles, '/pam/sensor', lo=lo,
+                                 hi=hi)
+                    return
+            except (ValveIOError, ValidationError) as exc:
+                why = str(exc)
+            if time.monotonic() >= deadline:
+                source = 'the ValveIO' if self.valve_io is not None else '/pam/sensor'
+                raise StartupError(f'no valid pressure measurement from {source} within '
+                                   f'{timeout:g} s ({why})')
+            time.sleep(0.01)
+
+    def _activate(self) -> None:
+        with self._lock:
+            self._ref = None
+            self.supervisor.reference.reset()     # follow only references from now on
+        self._ros['reference_sub'] = self.create_subscription(
+            JointState, '/pam/reference', self._on_reference, RELIABLE_QOS)
+        if not self.loop.running:
+            self.loop.start()
+
+    def _deactivate(self) -> None:
+        sub = self._ros.pop('reference_sub', None)
+        if sub is not None:
+            self.destroy_subscription(sub)
+        with self._lock:
+            self._ref = None
+            self.supervisor.reference.reset()     # stale now: the supervisor ramps to safe
+        if not self._wait_safe(self.p['shutdown_timeout_s']):
+            self.get_logger().warning('deactivate: safe pressure not reached within '
+                                      f'{self.p["shutdown_timeout_s"]} s; still ramping')
+
+    def _wait_safe(self, timeout_s: float) -> bool:
+        """Wait while the running loop ramps to the safe pressure; whether it got there."""
+        deadline = time.monotonic() + timeout_s
+        while self.loop is not None and self.loop.running and self._initialised:
+            if np.allclose(self.limiter.output, self.limiter.safe_pa, atol=1.0):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def _go_safe(self, reason: str) -> None:
+        """Latch the e-stop, let a running loop ramp to safe (at most shutdown_timeout_s), stop
+        it, vent and close the device, destroy topics and services. Idempotent, never raises."""
+        if self.supervisor is not None:
+            with self._lock:
+                self.supervisor.trigger_estop(reason)
+        if self.loop is not None:
+            self._wait_safe(self.p['shutdown_timeout_s'])
+            self.loop.stop()
+        self._closed = True
+        self._given_valve_io = None     # a given ValveIO serves one configuration
+        if self._io_open:
+            self._io_open = False
+            for step in (self.valve_io.vent, self.valve_io.close):
+                try:
+                    step()
+                except Exception as exc:  # noqa: BLE001 - keep going: close after vent
+                    self.get_logger().error(f'valve_io {step.__name__}() failed: {exc}')
+        for entity in self._ros.values():
+            destroy = (self.destroy_publisher if isinstance(entity, Publisher) else
+                       self.destroy_service if isinstance(entity, Service) else
+                       self.destroy_subscription)
+            try:
+                destroy(entity)
+            except Exception:  # noqa: BLE001 - the context may be gone at exit
+                pass
+        self._ros.clear()
 
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg: JointState) -> None:
@@ -381,7 +583,20 @@ class PamDriver(Node):
             self.drops.drop('publish', 'error', str(exc), time.monotonic())
 
     # ------------------------------------------------------------------ diagnostics
+    def _diag_lifecycle(self):
+        state = self.lifecycle_state
+        text = {'active': 'active: following /pam/reference',
+                'holding': 'inactive: holding the safe pressure',
+                'inactive': 'inactive: configured, valves not commanded'}.get(state, state)
+        level = Diagnostics.OK if state == 'active' else Diagnostics.WARN
+        if self.transition_error and state == 'unconfigured':
+            level, text = Diagnostics.ERROR, f'unconfigured: {self.transition_error}'
+        return level, text, {'state': state, 'last_error': self.transition_error or 'none'}
+
     def _diag_loop(self):
+        if self.loop is None or not self.loop.running:
+            return Diagnostics.STALE, f'not running ({self.lifecycle_state})', {
+                'valve_commands_sent': self.valve_commands_sent}
         s = self.loop.stats.summary()
         level = Diagnostics.OK
         if s['rate_hz'] < 0.9 * self.p['rate_hz'] or s['errors']:
@@ -390,6 +605,8 @@ class PamDriver(Node):
                                                   self.valve_commands_sent}
 
     def _diag_safety(self):
+        if self.supervisor is None:
+            return Diagnostics.STALE, 'not configured', {'state': self.lifecycle_state}
         now = time.monotonic()
         with self._lock:
             state = self.supervisor.state
@@ -410,22 +627,16 @@ class PamDriver(Node):
 
     # ------------------------------------------------------------------ shutdown
     def close(self) -> None:
-        """Ramp to safe (bounded), stop the loop and valve commands, vent, close the device."""
-        if self._closed:
+        """The shutdown transition (``run()`` calls it at exit): ramp to safe (bounded), stop
+        the loop and valve commands, vent, close the device. Idempotent."""
+        if self.lifecycle_state == 'finalized':
             return
-        with self._lock:
-            self.supervisor.trigger_estop('shutdown')
-        deadline = time.monotonic() + self.p['shutdown_timeout_s']
-        while (self.loop.running and self._initialised and time.monotonic() < deadline
-               and not np.allclose(self.limiter.output, self.limiter.safe_pa, atol=1.0)):
-            time.sleep(0.01)
-        self.loop.stop()
-        self._closed = True
-        if self.valve_io is not None:
-            try:
-                self.valve_io.vent()
-            finally:
-                self.valve_io.close()
+        try:
+            self.trigger_shutdown()
+        except Exception as exc:  # noqa: BLE001 - the context may be gone: still go safe
+            self.get_logger().warning(f'shutdown transition failed ({exc}); going safe')
+        self._go_safe('shutdown')
+        self.lifecycle_state = 'finalized'
 
 
 def main(args=None) -> int:
