@@ -25,9 +25,9 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('replay', default_value='', description='bag to replay'),
         node('sim_plant', ['plant']),
-        node('pam_driver'),
+        node('pam_driver', params=[{'autostart': True}]),     # lifecycle: configure + activate
         node('smoother'),
-        node('bip_node'),
+        node('bip_node', params=[{'autostart': True}]),       # lifecycle: configure + activate
         node('sim_partner', ['sim_partner'], condition=UnlessCondition(use_replay)),
         node('replayer', params=[{'bag': replay}], condition=IfCondition(use_replay)),
     ])

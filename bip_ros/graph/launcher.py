@@ -552,9 +552,11 @@ def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
             g.start('sim_plant')
         elif opts.backend != 'internal':
             raise ValueError(f"backend must be 'sim' or 'internal', got {opts.backend!r}")
-        g.start('pam_driver', {'backend': opts.backend})
+        # the lifecycle nodes bring themselves to active (autostart; pam_driver's configure
+        # waits for sim_plant's first /pam/sensor)
+        g.start('pam_driver', {'backend': opts.backend, 'autostart': True})
         g.start('smoother')
-        bip = {'publish_rate_hz': float(opts.publish_rate_hz),
+        bip = {'autostart': True, 'publish_rate_hz': float(opts.publish_rate_hz),
                'publish_on_observation': bool(opts.per_observation), **opts.bip_params}
         if opts.model:
             bip['model_path'] = str(Path(opts.model).resolve())

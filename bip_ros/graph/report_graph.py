@@ -24,6 +24,7 @@ retried once. Imports rclpy (through the launcher); the core path never imports 
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from bip_ros.io.recording import Recording
-from bip_ros.sim.closed_loop import InferenceStep, PolicyHistory
+from bip_ros.sim.closed_loop import REPORT_INTERACTION, InferenceStep, PolicyHistory
 from bip_ros.sim.partner import Partner, partner_to_dict
 
 __all__ = ['GraphReportOptions', 'bip_node_params', 'run_bip_graph']
@@ -56,10 +57,9 @@ def bip_node_params(phase_accel_noise: float) -> dict:
     return {'phase_accel_noise': float(phase_accel_noise), 'measurement_noise_scale': 1.0,
             'publish_rate_hz': 3.0, 'publish_on_observation': False, 'trajectory_dt': 0.1,
             'lookahead_s': 0.0, 'max_trajectory_points': 300,
-            'start_threshold_m': 1.0,      # never starts by itself (the reach is < 0.7 m)
-            'pre_start_s': 0.0,            # the filter starts at the go signal
-            'end_phase': 1.0, 'end_still_s': 30.0,   # never ends inside the 10 s window
-            'tracking_timeout_s': 2.0}     # a stalled partner timer is not a lost person
+            # the core path's interaction rules: started at the go signal, not ended by the
+            # rules inside the window (a stalled partner timer is not a lost person)
+            **dataclasses.asdict(REPORT_INTERACTION)}
 
 
 class _Clients:
