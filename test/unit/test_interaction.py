@@ -253,3 +253,46 @@ def test_bad_inputs_and_configs_are_refused():
         cfg(pre_start_s=math.nan)
     params = {f.name: getattr(CFG, f.name) for f in dataclasses.fields(CFG)}
     assert InteractionConfig.from_mapping({**params, 'other': 1}) == CFG
+
+
+# ---------------------------------------------------------------------- the simulator's use
+@pytest.fixture(scope='module')
+def sim_model():
+    import numpy as np
+
+    from bip_ros.core.model import BipModel
+    from bip_ros.experiment.report import recording_array
+    from bip_ros.sim.protocol import Simulator, training_set
+    sim = Simulator.load(0)
+    demos = training_set(seed=0, n_participants=1, n_repetitions=1, sim=sim)
+    names = ['hand_x', 'hand_y', 'hand_z', *sim.muscles.names]
+    return sim, BipModel.train([recording_array(d) for d in demos], slice(0, 3),
+                               dof_names=names), np
+
+
+@pytest.mark.parametrize('speed', ['normal', 'none'])
+def test_closed_loop_started_by_movement_runs_the_same_rules(sim_model, speed):
+    """BipPolicy with ``start_at=None`` and bip_node-like thresholds: nothing is assimilated
+    and the reference is rest until the hand moves; then the pre-start samples come first."""
+    from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig
+    from bip_ros.sim.protocol import bip_test_partners, run_interaction
+    sim, model, np = sim_model
+    rules = cfg(end_still_s=3.0, max_duration_s=60.0, stall_timeout_s=10.0)
+    pol = BipPolicy(model, sim.muscles, BipPolicyConfig(interaction=rules, start_at=None))
+    partner, info = bip_test_partners(seed=0, n_trained=1, n_new=0, speeds=(speed,),
+                                      n_repetitions=1)[0]
+    rec = run_interaction(partner, pol, 10.0, sim=sim, infos=[info])
+    rest = np.asarray(sim.muscles.rest_pa)
+    events = pol.history.events
+    if speed == 'none':
+        assert events == [] and pol.history.t == [] and pol.history.steps == []
+        assert np.allclose(rec.reference, rest)
+        return
+    start = events[0]
+    assert start.started and start.reason is Reason.MOVED and start.t > 0.5
+    h = pol.history
+    assert h.t[0] == pytest.approx(start.samples[0][0])
+    assert start.t - h.t[0] <= rules.pre_start_s + 1e-9
+    before = rec.reference_t < start.t - 1e-9
+    assert before.any() and np.allclose(rec.reference[before], rest)
+    assert h.phase[-1] > 0.8 and len(h.steps) > 5
