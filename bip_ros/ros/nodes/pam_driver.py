@@ -28,11 +28,11 @@ active, as ``ros2 run`` and the launch file do):
 - activate: subscribes ``/pam/reference`` and starts the 500 Hz loop (the command starts at
   the measured pressures and follows the reference once it is fresh for ``recover_hold_s``).
 - deactivate: drops ``/pam/reference`` (the reference is stale at once, so the supervisor
-  ramps to the safe pressure) and waits for the ramp (at most ``shutdown_timeout_s``); the
-  loop **keeps running and holds the safe pressure** closed-loop, with the overpressure latch
-  and the stale-measurement watchdog still armed and ``/pam/state`` still published. (A
-  stopped loop would leave the muscles open-loop at the valves' last set point, unwatched.)
-  Activate again to follow references.
+  ramps to the safe pressure within its time-to-safe bound; the transition returns at once)
+  and the loop **keeps running and holds the safe pressure** closed-loop, with the
+  overpressure latch and the stale-measurement watchdog still armed and ``/pam/state`` still
+  published. (A stopped loop would leave the muscles open-loop at the valves' last set point,
+  unwatched.) Activate again to follow references.
 - cleanup / shutdown (``close()`` at exit): latches the e-stop, lets a running loop ramp to
   safe (at most ``shutdown_timeout_s``), stops the loop (no valve command after that), then
   ``vent()`` and ``close()`` on the ValveIO, and destroys the topics and services.
@@ -411,9 +411,10 @@ class PamDriver(LifecycleNode):
         with self._lock:
             self._ref = None
             self.supervisor.reference.reset()     # stale now: the supervisor ramps to safe
-        if not self._wait_safe(self.p['shutdown_timeout_s']):
-            self.get_logger().warning('deactivate: safe pressure not reached within '
-                                      f'{self.p["shutdown_timeout_s"]} s; still ramping')
+        # No waiting here: with backend sim the measurements arrive through this executor,
+        # so blocking it would turn the closed-loop ramp into a feed-forward one.
+        self.get_logger().info(f'deactivated: ramping to the safe pressure (<= '
+                               f'{self.supervisor.time_to_safe_bound_s():.2f} s), then holding')
 
     def _wait_safe(self, timeout_s: float) -> bool:
         """Wait while the running loop ramps to the safe pressure; whether it got there."""
