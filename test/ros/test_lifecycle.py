@@ -10,25 +10,22 @@ import time
 import numpy as np
 import pytest
 
-from node_harness import init_rclpy, shutdown_rclpy, spin
+from node_harness import NodeRig, spin
+from rclpy.lifecycle import TransitionCallbackReturn
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
 
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Bool  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from bip_ros.control.valve_io import LoopbackValveIO  # noqa: E402
-from bip_ros.control.watchdog import SafetyState  # noqa: E402
-from bip_ros.params import MuscleSet  # noqa: E402
-from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp  # noqa: E402
-from bip_ros.ros.nodes.bip_node import BipNode  # noqa: E402
-from bip_ros.ros.nodes.pam_driver import PamDriver  # noqa: E402
-from bip_ros.ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS  # noqa: E402
-from bip_ros.ros.runtime import TransitionFailed, bring_up  # noqa: E402
-from bip_ros.sim.plant import PlantParams  # noqa: E402
+from bip_ros.sim.loopback_io import LoopbackValveIO
+from bip_ros.control.watchdog import SafetyState
+from bip_ros.params import MuscleSet
+from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
+from bip_ros.ros.nodes.bip_node import BipNode
+from bip_ros.ros.nodes.pam_driver import PamDriver
+from bip_ros.ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.runtime import TransitionFailed, bring_up
+from bip_ros.sim.plant import PlantParams
 
 SUCCESS, FAILURE, ERROR = (TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE,
                            TransitionCallbackReturn.ERROR)
@@ -36,10 +33,8 @@ MUSCLES = MuscleSet.load()
 
 
 @pytest.fixture(scope='module', autouse=True)
-def ros():
-    init_rclpy()
+def ros(ros_context):
     yield
-    shutdown_rclpy()
 
 
 def lc_state(node) -> str:
@@ -68,7 +63,7 @@ class BrokenIO(LoopbackValveIO):
         raise RuntimeError('bus fault')
 
 
-class Bench:
+class Bench(NodeRig):
     """A driver with autostart off (driven by the test), a reference publisher and a
     /pam/valve_command recorder on one executor."""
 
@@ -76,16 +71,13 @@ class Bench:
         overrides = [Parameter('autostart', value=False), Parameter('backend', value=backend),
                      Parameter('recover_hold_s', value=0.2), Parameter('ramp_time_s', value=0.5)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
-        self.node = rclpy.create_node('lifecycle_test')
+        super().__init__(name='lifecycle_test')
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
         self.sensor_pub = self.node.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
         self.valve_msgs = []
         self.node.create_subscription(JointState, '/pam/valve_command',
                                       self.valve_msgs.append, SENSOR_QOS)
-        self.driver = PamDriver(valve_io, parameter_overrides=overrides)
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.driver)
-        self.ex.add_node(self.node)
+        self.driver = self.add(PamDriver(valve_io, parameter_overrides=overrides))
 
     def publish_refs(self, values, seconds):
         end, nxt = time.monotonic() + seconds, 0.0
@@ -107,11 +99,6 @@ class Bench:
                 return True
         return False
 
-    def close(self):
-        self.driver.close()
-        for n in (self.driver, self.node):
-            self.ex.remove_node(n)
-            n.destroy_node()
 
 
 def test_pam_driver_lifecycle_configure_activate_deactivate_cleanup_shutdown():
@@ -264,13 +251,12 @@ def test_bring_up_drives_autostart_nodes_and_reports_a_failure():
 
 
 def test_bip_node_is_driven_from_outside(tmp_path):
-    node = rclpy.create_node('bip_lifecycle_test')
+    rig = NodeRig(name='bip_lifecycle_test')
     active = []
-    node.create_subscription(Bool, '/bip/active', lambda m: active.append(m.data), LATCHED_QOS)
-    bip = BipNode(parameter_overrides=[Parameter('autostart', value=False)])
-    ex = SingleThreadedExecutor()
-    ex.add_node(bip)
-    ex.add_node(node)
+    rig.node.create_subscription(Bool, '/bip/active', lambda m: active.append(m.data),
+                                 LATCHED_QOS)
+    bip = rig.add(BipNode(parameter_overrides=[Parameter('autostart', value=False)]))
+    ex = rig.ex
     try:
         assert lc_state(bip) == 'unconfigured' and bip.filter is None
         assert not bring_up(bip) and lc_state(bip) == 'unconfigured'   # autostart off
@@ -286,10 +272,7 @@ def test_bip_node_is_driven_from_outside(tmp_path):
         assert bip.trigger_deactivate() == SUCCESS and lc_state(bip) == 'inactive'
         assert bip.trigger_cleanup() == SUCCESS and bip.filter is None
     finally:
-        bip.close()
-        for n in (bip, node):
-            ex.remove_node(n)
-            n.destroy_node()
+        rig.close()
     missing = tmp_path / 'missing.npz'
     auto = BipNode(parameter_overrides=[Parameter('model_path', value=str(missing))])
     try:

@@ -261,7 +261,7 @@ def sim_model():
     import numpy as np
 
     from bip_ros.core.model import BipModel
-    from bip_ros.experiment.report import recording_array
+    from bip_ros.experiment.interactions import recording_array
     from bip_ros.sim.protocol import Simulator, training_set
     sim = Simulator.load(0)
     demos = training_set(seed=0, n_participants=1, n_repetitions=1, sim=sim)

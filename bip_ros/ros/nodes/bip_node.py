@@ -28,7 +28,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PointStamped
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
@@ -40,7 +39,7 @@ from bip_ros import paths
 from bip_ros.control.validation import (RateGuard, StampChecker, ThrottledCounter,
                                         ValidationError, check_vector)
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
-from bip_ros.ros.convert import TrajectoryBuilder, now_sec, sec_to_stamp, stamp_to_sec
+from bip_ros.ros.convert import TrajectoryBuilder, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare, declare_muscles, positive, reject_changes
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
