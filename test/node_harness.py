@@ -68,9 +68,13 @@ class NodeRig:
         self.ex.add_node(self.node)
 
     def add(self, node: Any) -> Any:
-        """Put one more node under test on the executor; returns it."""
+        """Put one more node under test on the executor and, a lifecycle node with
+        ``autostart``, bring it to active as ``run()`` does (``runtime.bring_up``); returns it."""
+        from bip_ros.ros.runtime import bring_up
+
         self.nodes.append(node)
         self.ex.add_node(node)
+        bring_up(node)
         return node
 
     def _crash(self, exc: Exception) -> None:

@@ -2,6 +2,7 @@
 hostile inputs dropped and counted, limits never violated."""
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -37,10 +38,12 @@ class Rig(NodeRig):
                      Parameter('ramp_time_s', value=0.5)]
         overrides += [Parameter(k, value=v) for k, v in params.items()]
         self.driver = PamDriver(parameter_overrides=overrides)
-        super().__init__(self.driver, name='pam_driver_test')
+        super().__init__(name='pam_driver_test')
         self.m = self.driver.muscles
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
         self.sensor_pub = self.node.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
+        with sensor_feed(self) if backend == 'sim' else contextlib.nullcontext():
+            self.add(self.driver)        # brought up: configure checks the sensors deliver
         self.states = []
         self.node.create_subscription(JointState, '/pam/state',
                                       lambda msg: self.states.append(
@@ -104,6 +107,30 @@ class Rig(NodeRig):
                 if np.any(np.abs(tgt - ticks[i - 1][1]) > lim.max_rate_pa_s * dt + 1e-3):
                     bad += 1
         return bad
+
+
+class sensor_feed:
+    """Publish ``values`` (default: rest) on /pam/sensor at 200 Hz from a thread while in the
+    ``with`` block: the driver's configure waits for a valid measurement, as it waits for
+    sim_plant in the graph."""
+
+    def __init__(self, rig, values=None):
+        self.rig = rig
+        self.values = rig.m.rest_pa if values is None else values
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.wait(0.005):
+            self.rig.sensor_pub.publish(self.rig.ref_msg(self.values))
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(1.0)
 
 
 @pytest.fixture

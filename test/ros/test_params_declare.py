@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+
 from rclpy.parameter import Parameter  # noqa: E402
 
 from bip_ros.params import NODES, MuscleSet  # noqa: E402
@@ -26,7 +27,10 @@ def ros(ros_context):
 def _make(node: str, **params):
     cls = getattr(importlib.import_module(f'bip_ros.ros.nodes.{node}'), CLASSES[node])
     overrides = [Parameter(k, value=v) for k, v in {**NEEDS.get(node, {}), **params}.items()]
-    return cls(parameter_overrides=overrides) if overrides else cls()
+    from bip_ros.ros.runtime import bring_up
+    n = cls(parameter_overrides=overrides) if overrides else cls()
+    bring_up(n)                  # lifecycle nodes with autostart: active, as run() does
+    return n
 
 
 def _close(n) -> None:

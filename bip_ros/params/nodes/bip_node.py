@@ -39,6 +39,13 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       'noise is ~3 mm)', 'm', 0.001, 0.5, dynamic=True),
     P('max_jump_m', 'float', 0.15, 'a jump this large between samples while idle is a new '
       'track', 'm', 0.01, 5.0, dynamic=True),
+    P('max_duration_s', 'float', 60.0, 'longest interaction; 0: no limit', 's', 0.0, 3600.0,
+      dynamic=True),
+    P('stall_timeout_s', 'float', 10.0, 'an interaction whose phase advanced less than '
+      'stall_min_progress this long ends (it never hangs at one phase); 0: off', 's', 0.0,
+      3600.0, dynamic=True),
+    P('stall_min_progress', 'float', 0.01, 'phase progress that counts for stall_timeout_s', '',
+      0.0, 1.0, dynamic=True),
     P('max_future_s', 'float', 0.1, 'hand stamps further ahead of the clock are dropped', 's',
       0.0, 10.0),
     P('max_age_s', 'float', 0.5, 'hand stamps older than this are dropped', 's', 0.01, 60.0),

@@ -62,4 +62,9 @@ SPEC = NodeSpec('pam_driver', MUSCLE_PARAMS + (
     P('internal_seed', 'int', 0, 'seed of the internal plant', read_only=True),
     P('diagnostics_period_s', 'float', 1.0, '/diagnostics period', 's', 0.05, 60.0,
       read_only=True),
+    P('autostart', 'bool', True, 'configure and activate at start (plain ros2 run, the launch '
+      'file)', read_only=True),
+    P('configure_timeout_s', 'float', 10.0, 'configure waits this long for a valid pressure '
+      'measurement (sim: the first /pam/sensor from sim_plant)', 's', 0.1, 600.0,
+      read_only=True),
 ), summary='500 Hz per-muscle PID pressure control behind the safety layer')

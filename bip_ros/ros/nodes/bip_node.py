@@ -6,20 +6,20 @@ Every ``/human/right_hand`` observation that passes validation is assimilated as
 phase 1, one point every ``trajectory_dt`` s) at ``publish_rate_hz`` or after every
 observation (``publish_on_observation``).
 
-Interaction logic (``/bip/active``, latched):
-- idle: the first accepted hand position is the initial one; an interaction starts when the
-  hand moves more than ``start_threshold_m`` from it, or on ``/bip_node/start``. The filter is
-  reset and first fed the observations of the last ``pre_start_s`` s (the still hand before
-  the reach is part of the demonstrations).
-- it ends (active False) when tracking is lost (``/human/tracking`` False, or no valid hand
-  for ``tracking_timeout_s``), on ``/bip_node/reset``, or when the phase reaches
-  ``end_phase`` and the hand has stayed within ``still_radius_m`` for ``end_still_s``; the
-  node is then ready for the next one. A hand that jumps more than ``max_jump_m`` between two
-  samples while idle (a new track) re-captures the initial position.
+Interaction logic (``/bip/active``, latched): :mod:`bip_ros.core.interaction`, the rules the
+simulator's closed loop runs too. Idle: an interaction starts when the hand moves more than
+``start_threshold_m`` from its initial position, or on ``/bip_node/start``; the filter is
+reset and first fed the observations of the last ``pre_start_s`` s. It ends (active False)
+when tracking is lost (``/human/tracking`` False, or no valid hand for
+``tracking_timeout_s``), on ``/bip_node/reset``, when the phase reaches ``end_phase`` and the
+hand has stayed within ``still_radius_m`` for ``end_still_s``, after ``max_duration_s``, or
+when the phase advanced less than ``stall_min_progress`` in ``stall_timeout_s``.
 
 Lifecycle: configure loads the model (``model_path``) and checks it against the muscle set;
 publishers, subscriptions, services and timers are created there and destroyed on
-cleanup/shutdown. With ``autostart`` (default) the node configures and activates itself.
+cleanup/shutdown. The node does not drive its own transitions: ``ros.runtime.run`` (plain
+``ros2 run``, the launch file) brings it to active when ``autostart`` is true (the default);
+otherwise a lifecycle manager or ``ros2 lifecycle set`` does.
 """
 from __future__ import annotations
 
@@ -37,13 +37,14 @@ from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros import paths
 from bip_ros.control.validation import StampChecker, ValidationError, check_vector
+from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
 from bip_ros.params.nodes.bip_node import SPEC
 from bip_ros.ros.convert import TrajectoryBuilder, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter, inputs_status
 from bip_ros.ros.inputs import DropLog, InputSet, bool_data
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
-from bip_ros.ros.runtime import StartupError, run
+from bip_ros.ros.runtime import run
 
 PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
 
@@ -62,7 +63,7 @@ class BipNode(LifecycleNode):
         self.muscles = muscle_set(p)
         self.model = None
         self.filter = None
-        self._config_error = ''
+        self.transition_error = ''      # why the last transition failed (logged; runtime reads it)
         self._entities: list = []
         self._active_lc = False
         self.pub_traj = None
@@ -74,17 +75,13 @@ class BipNode(LifecycleNode):
         self._build_times = collections.deque(maxlen=500)
         self.interactions = 0
         self._reset_interaction_state()
-        if p['autostart']:
-            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                raise StartupError(self._config_error or 'bip_node: configure failed')
-            if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
-                raise StartupError('bip_node: activate failed')
 
     # ------------------------------------------------------------------ params
     def _apply_params(self, changed: dict) -> None:
         """Dynamic parameters are read from ``self.p`` as used; a new rate restarts the timer."""
         if self._active_lc and 'publish_rate_hz' in changed:
             self._make_publish_timer()
+        self.interaction.update_config(InteractionConfig.from_mapping(self.p))
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state: State) -> TransitionCallbackReturn:
@@ -103,10 +100,10 @@ class BipNode(LifecycleNode):
             filt = BipFilter(model, cfg)
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
             line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            self._config_error = line if line.startswith(str(path)) else f'{path}: {line}'
-            if not self.p['autostart']:     # with autostart main() prints the one line
-                self.get_logger().error(f'configure refused: {self._config_error}')
+            self.transition_error = line if line.startswith(str(path)) else f'{path}: {line}'
+            self.get_logger().error(f'configure refused: {self.transition_error}')
             return TransitionCallbackReturn.FAILURE
+        self.transition_error = ''
         self.model, self.filter = model, filt
         self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
         self.hand_input = self.inputs.add(
@@ -174,7 +171,7 @@ class BipNode(LifecycleNode):
         return ret
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
-        self._end('deactivated')
+        self._apply(self.interaction.reset(now_sec(self), Reason.DEACTIVATED))
         self._active_lc = False
         if self.pub_timer is not None:
             self.destroy_timer(self.pub_timer)
@@ -189,17 +186,15 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ interaction state
     def _reset_interaction_state(self) -> None:
-        self.active = False
+        self.interaction = Interaction(InteractionConfig.from_mapping(self.p))
         self._active_published = None
-        self.initial = None
-        self.prev_y = None
         self.last_stamp = None          # stamp of the last accepted observation
-        self.last_rx = None             # node clock when it arrived
-        self.tracking = True
-        self.anchor = None
-        self.still_since = None
-        self.buffer: collections.deque = collections.deque()
         self.fresh = False              # an observation since the last trajectory
+
+    @property
+    def active(self) -> bool:
+        """An interaction is running."""
+        return self.interaction.active
 
     def _publish_active(self, value: bool, force: bool = False) -> None:
         if force or self._active_published != value:
@@ -207,35 +202,28 @@ class BipNode(LifecycleNode):
             if self.pub_traj is not None:
                 self.pub_active.publish(Bool(data=bool(value)))
 
-    def _start(self, why: str) -> None:
-        if self.active:
+    def _apply(self, ev: Event | None) -> None:
+        """Act on an interaction event: a start resets the filter and assimilates the
+        pre-start observations; either publishes ``/bip/active`` and logs one line."""
+        if ev is None:
+            return
+        if ev.ended:
+            self._publish_active(False)
+            self.get_logger().info(f'interaction {self.interactions} ended ({ev.reason.value}: '
+                                   f'{ev.detail}) at phase {self.filter.phase:.3f}')
             return
         self.filter.reset()
-        self.active = True
         self.interactions += 1
-        items = list(self.buffer)
         prev = None
-        for stamp, y in items:
+        for stamp, y in ev.samples:
             dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
-            self.filter.assimilate(y, min(max(dt, 0.0), 0.5))
+            self.filter.assimilate(np.asarray(y, float), min(max(dt, 0.0), 0.5))
             prev = stamp
-        self.buffer.clear()
-        self.anchor, self.still_since = None, None
         self._publish_active(True)
-        self.get_logger().info(f'interaction {self.interactions} started ({why}; '
-                               f'{len(items)} earlier samples)')
-        if items:
+        self.get_logger().info(f'interaction {self.interactions} started ({ev.detail}; '
+                               f'{len(ev.samples)} earlier samples)')
+        if ev.samples:
             self._publish_phase()
-
-    def _end(self, why: str) -> None:
-        if not self.active:
-            return
-        self.active = False
-        self._publish_active(False)
-        self.initial = None
-        self.buffer.clear()
-        self.get_logger().info(f'interaction {self.interactions} ended ({why}) at phase '
-                               f'{self.filter.phase:.3f}')
 
     # ------------------------------------------------------------------ inputs
     @property
@@ -257,62 +245,35 @@ class BipNode(LifecycleNode):
 
     def _take_hand(self, hand) -> None:
         stamp, y, stamp_msg = hand
+        now = now_sec(self)
         self.hand_rate.tick()
         dt = stamp - self.last_stamp if self.last_stamp is not None else None
-        self.last_stamp, self.last_rx = stamp, now_sec(self)
+        self.last_stamp = stamp
         self._hand_stamp_msg = stamp_msg
-        if not self.tracking:
-            return
-        if self.active:
-            self.filter.assimilate(y, min(max(dt if dt is not None else 0.0, 0.0), 0.5))
-            self._publish_phase()
-            self.fresh = True
-            self._check_end(stamp, y)
-            if self.active and self.p['publish_on_observation']:
-                self._publish_trajectory()
-        else:
-            self._idle_observation(stamp, y)
-        self.prev_y = y
+        self._observe(stamp, y, now, dt)
 
-    def _idle_observation(self, stamp: float, y: np.ndarray) -> None:
-        if self.prev_y is not None and np.linalg.norm(y - self.prev_y) > self.p['max_jump_m']:
-            self.initial = None            # a new track (person re-acquired / reset)
-            self.buffer.clear()
-        if self.initial is None:
-            self.initial = y.copy()
-        self.buffer.append((stamp, y))
-        while self.buffer and stamp - self.buffer[0][0] > self.p['pre_start_s']:
-            self.buffer.popleft()
-        if np.linalg.norm(y - self.initial) > self.p['start_threshold_m']:
-            self._start(f'hand moved {np.linalg.norm(y - self.initial):.3f} m')
-
-    def _check_end(self, stamp: float, y: np.ndarray) -> None:
-        if self.anchor is None or np.linalg.norm(y - self.anchor) > self.p['still_radius_m']:
-            self.anchor, self.still_since = y.copy(), stamp
+    def _observe(self, stamp: float, y: np.ndarray, now: float, dt: float | None) -> None:
+        """A valid hand observation through the interaction rules (and the filter)."""
+        it = self.interaction
+        if not (it.active and it.tracking):
+            self._apply(it.observe(stamp, y, now=now))
             return
-        if (self.filter.phase >= self.p['end_phase']
-                and stamp - self.still_since >= self.p['end_still_s']):
-            self._end(f'phase {self.filter.phase:.3f}, hand still for '
-                      f'{stamp - self.still_since:.1f} s')
+        self.filter.assimilate(y, min(max(dt if dt is not None else 0.0, 0.0), 0.5))
+        self._publish_phase()
+        self.fresh = True
+        self._apply(it.observe(stamp, y, self.filter.phase, now=now))
+        if it.active and self.p['publish_on_observation']:
+            self._publish_trajectory()
 
     def _on_tracking(self, msg: Bool) -> None:
         self.tracking_input(msg)
 
     def _take_tracking(self, tracking: bool) -> None:
-        was = self.tracking
-        self.tracking = tracking
-        if was and not self.tracking:
-            self._end('tracking lost (/human/tracking)')
-        if not was and self.tracking:
-            self.initial, self.prev_y = None, None
-            self.buffer.clear()
+        self._apply(self.interaction.set_tracking(tracking, now_sec(self)))
 
     def _supervise(self) -> None:
-        if not self._active_lc or not self.active:
-            return
-        now = now_sec(self)
-        if self.last_rx is None or now - self.last_rx > self.p['tracking_timeout_s']:
-            self._end(f'tracking lost (no valid hand for {self.p["tracking_timeout_s"]} s)')
+        if self._active_lc:
+            self._apply(self.interaction.tick(now_sec(self)))
 
     # ------------------------------------------------------------------ outputs
     def _publish_phase(self) -> None:
@@ -347,17 +308,17 @@ class BipNode(LifecycleNode):
             resp.success, resp.message = False, 'bip_node is not active'
         elif self.active:
             resp.success, resp.message = False, 'an interaction is running already'
+        elif not self.interaction.tracking:
+            resp.success, resp.message = False, 'tracking lost (/human/tracking False)'
         else:
-            self._start('/bip_node/start')
+            self._apply(self.interaction.request_start(now_sec(self)))
             resp.success, resp.message = True, f'interaction {self.interactions} started'
         return resp
 
     def _srv_reset(self, req, resp):
-        self._end('reset')
+        self._apply(self.interaction.reset(now_sec(self)))
         if self.filter is not None:
             self.filter.reset()
-        self.initial, self.prev_y = None, None
-        self.buffer.clear()
         resp.success, resp.message = True, 'reset; waiting for the next interaction'
         return resp
 
@@ -368,8 +329,10 @@ class BipNode(LifecycleNode):
     def _diag_filter(self):
         f = self.filter
         b = np.array(self._build_times) if self._build_times else np.zeros(1)
+        last = self.interaction.last_event
         return Diagnostics.OK, 'active' if self.active else 'idle', {
             'active': self.active, 'interactions': self.interactions,
+            'last_event': f'{last.kind.value}: {last.reason.value}' if last else 'none',
             'phase': f.phase, 'phase_velocity': f.phase_velocity,
             'trajectory_rate_hz': self.traj_rate.rate(),
             'trajectory_ms_p50': float(np.percentile(b, 50)),
