@@ -24,8 +24,7 @@ bip_node:
     workspace_min_xyz: [-1.5, -1.5, -1.5]
     workspace_max_xyz: [2.5, 1.5, 1.5]
     frame_id: base_link
-    # Filter tuning, checked on the shipped test bags (evaluate-style replay, end-phase error
-    # <= 0.003): the model already carries its noise inflation (x25, saved at training), so
-    # the run-time scale is 1; 0.01 tracks the slow bag too but is noisier.
-    phase_accel_noise: 0.001
+    # Filter noise: the model's, chosen by cross-validation at training (bip-ros train prints
+    # the scores); -1 = the model's phase noise, scale 1 = the model's observation noise.
+    phase_accel_noise: -1.0
     measurement_noise_scale: 1.0

@@ -29,7 +29,10 @@ class DenseEkf:
         G = np.eye(n)
         G[0, 1] = dt
         Q = np.zeros((n, n))
-        Q[:2, :2] = process_noise(dt, self.cfg.phase_accel_noise)
+        q = self.cfg.phase_accel_noise       # None / negative: the model's (1e-3 if untuned)
+        if q is None or q < 0:
+            q = 1e-3 if self.m.phase_accel_noise is None else self.m.phase_accel_noise
+        Q[:2, :2] = process_noise(dt, q)
         self.mu = G @ self.mu
         self.P = G @ self.P @ G.T + Q
         self.clip()

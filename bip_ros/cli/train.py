@@ -27,7 +27,11 @@ def add_parser(sub) -> None:
     p.add_argument('--shrinkage', type=float, default=None,
                    help='fixed covariance shrinkage in [0, 1] (default: Schäfer-Strimmer optimal)')
     p.add_argument('--noise-inflation', type=float, default=None,
-                   help='multiply the fitted measurement noise variance (default 25)')
+                   help='fix the measurement noise: fit residual variance x F (default: the '
+                        'scale per observed DoF group chosen by cross-validation)')
+    p.add_argument('--phase-accel-noise', type=float, default=None, metavar='Q',
+                   help='fix the phase process noise, 1/s^3 (default: chosen by '
+                        'cross-validation)')
     p.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     p.set_defaults(func=cmd_train)
 
@@ -38,7 +42,9 @@ def cmd_train(args) -> int:
     demos = load_inputs(args.inputs, args.observed_columns, args.rate_hz, args.controlled_topic,
                         show_progress=not args.quiet)
     model = train_model(demos, n_basis=args.n_basis, width=args.width, scale=not args.no_scale,
-                        shrinkage=args.shrinkage, noise_inflation=args.noise_inflation)
+                        shrinkage=args.shrinkage, noise_inflation=args.noise_inflation,
+                        phase_accel_noise=args.phase_accel_noise,
+                        show_progress=not args.quiet, log=None if args.quiet else print)
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise CliError(f'{out.parent}: output directory does not exist')
@@ -46,5 +52,6 @@ def cmd_train(args) -> int:
     if not args.quiet:
         print(f'trained on {model.n_demos} demonstrations: {model.n_dof} DoFs '
               f'({len(model.observed_idx)} observed), state {model.state_dim}, '
-              f'shrinkage {model.shrinkage:.3f} -> {out}')
+              f'shrinkage {model.shrinkage:.3f}, phase noise {model.phase_accel_noise:g} '
+              f'1/s^3 -> {out}')
     return 0

@@ -20,6 +20,10 @@ The block row ``[P_aa | P_ac]`` is updated as ``-= X_a [X_a; X_c]'`` with ``X = 
 every 64 updates (the Joseph form for ``P_aa`` is available with ``FilterConfig.joseph``; for
 the optimal gain both are identical). The controlled block uses the same ``X_c``. The phase mean is
 clipped to [0, 1] and the phase-velocity mean to >= 0 after every step.
+
+The phase process noise is the model's (chosen at training by cross-validation,
+``bip_ros.core.tuning``) unless ``FilterConfig.phase_accel_noise`` overrides it; every update
+records the predictive log-likelihood of its observation (``last_log_likelihood``).
 """
 from __future__ import annotations
 
@@ -37,7 +41,9 @@ from .model import BipModel
 class FilterConfig:
     """Run-time knobs of the filter (not part of the model)."""
 
-    phase_accel_noise: float = 1e-3      # white-noise phase acceleration spectral density (1/s^3)
+    # white-noise phase acceleration spectral density (1/s^3); None or negative: the model's
+    # (``BipModel.phase_accel_noise``, or DEFAULT_PHASE_ACCEL_NOISE for an untuned model)
+    phase_accel_noise: float | None = None
     measurement_noise_scale: float = 1.0  # multiplies the model's per-DoF noise variances
     initial_phase: float = 0.0
     max_rollout_samples: int = 2000       # cap of a rollout by time step when phase velocity ~ 0
@@ -47,7 +53,10 @@ class FilterConfig:
     joseph: bool = False                  # Joseph-form update of the active block (slower)
 
     def validate(self) -> None:
-        for name in ('phase_accel_noise', 'measurement_noise_scale', 'min_phase_velocity'):
+        q = self.phase_accel_noise
+        if q is not None and not math.isfinite(q):
+            raise ValueError(f'filter config phase_accel_noise must be finite, got {q}')
+        for name in ('measurement_noise_scale', 'min_phase_velocity'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f'filter config {name} must be a finite number >= 0, got {v}')
@@ -59,6 +68,18 @@ class FilterConfig:
             raise ValueError('filter config pending_limit must be >= 1')
         if int(self.max_rollout_samples) < 2:
             raise ValueError('filter config max_rollout_samples must be >= 2')
+
+
+DEFAULT_PHASE_ACCEL_NOISE = 1e-3
+"""Phase process noise (1/s^3) of a model trained without tuning (format 1 or raw ``train``)."""
+
+
+def resolve_phase_accel_noise(model: BipModel, override: float | None = None) -> float:
+    """The phase process noise a filter runs: ``override`` when it is >= 0, else the model's."""
+    if override is not None and override >= 0:
+        return float(override)
+    q = model.phase_accel_noise
+    return DEFAULT_PHASE_ACCEL_NOISE if q is None else float(q)
 
 
 @dataclass
@@ -108,6 +129,7 @@ class BipFilter:
             for b, rows, widx in self._obs_groups]
         self._R_diag = m.noise_var[self._obs] * self.config.measurement_noise_scale
         self._R = np.diag(self._R_diag)
+        self.phase_accel_noise = resolve_phase_accel_noise(m, self.config.phase_accel_noise)
         self._pending_limit = int(self.config.pending_limit)
         self._H = np.zeros((self._obs.size, self._n_a))
         self._q_dt, self._q = None, None
@@ -142,6 +164,7 @@ class BipFilter:
         self._pending_cols = 0
         self.n_updates = 0
         self.time = 0.0
+        self.last_log_likelihood = 0.0
 
     @property
     def phase(self) -> float:
@@ -195,7 +218,7 @@ class BipFilter:
         row[0, :] += dt * row[1, :]          # G on the left: P_aa and P_ac rows at once
         P[:, 0] += dt * P[:, 1]              # G' on the right: P_aa only
         if dt != self._q_dt:
-            self._q_dt, self._q = dt, process_noise(dt, self.config.phase_accel_noise)
+            self._q_dt, self._q = dt, process_noise(dt, self.phase_accel_noise)
         P[:2, :2] += self._q
         self._clip()
         self.time += dt
@@ -231,7 +254,10 @@ class BipFilter:
             raise np.linalg.LinAlgError('innovation covariance is not positive definite')
         Linv, _ = dtrtri(L, lower=1)
         X = PHt @ Linv.T
-        self._mu += X @ (Linv @ (z - h))
+        r = Linv @ (z - h)                   # whitened innovation
+        self._mu += X @ r
+        self.last_log_likelihood = -0.5 * float(r @ r) - float(np.log(np.diag(L)).sum()) \
+            - 0.5 * r.shape[0] * _LOG_2PI
         Xa, Xc = X[:n_a], X[n_a:]
         if self.config.joseph:
             Ka = Xa @ Linv
@@ -372,6 +398,9 @@ class BipFilter:
         if with_std:
             std *= self._ctl_scale
         return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
+
+
+_LOG_2PI = math.log(2.0 * math.pi)
 
 
 def _basis_groups(model: BipModel, dofs: np.ndarray) -> list[tuple]:

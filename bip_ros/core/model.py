@@ -11,8 +11,15 @@ diagonal with the Ledoit-Wolf-type optimal intensity of Schäfer & Strimmer (200
 diagonal, unequal variances), and add a small per-DoF ridge so that DoFs that never moved in
 the demonstrations (constant muscles) keep a strictly positive variance.
 
+The measurement noise is the basis-fit residual variance times ``noise_inflation``. Models
+trained by ``bip-ros train`` (``bip_ros.core.tuning.train_tuned``) replace that hand-set factor
+for the observed DoFs by a scale chosen by cross-validation across demonstrators, and carry
+the chosen phase process noise (``phase_accel_noise``) and the cross-validation record
+(``noise_tuning``); the filter uses both unless its config overrides them.
+
 Model files are ``.npz`` archives holding plain arrays plus a JSON header; they are loaded with
-``allow_pickle=False``.
+``allow_pickle=False``. Format version 2 adds ``phase_accel_noise`` and ``noise_tuning`` to the
+header; version 1 files still load (no tuned phase noise: the filter's default applies).
 """
 from __future__ import annotations
 
@@ -27,7 +34,8 @@ import numpy as np
 from .basis import GaussianBasis, fit_weights
 
 FORMAT_NAME = 'bip_ros.model'
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 
 class ModelError(ValueError):
@@ -49,9 +57,9 @@ class TrainingConfig:
     min_noise_rel_std: float = 1e-3          # floor of the measurement noise std (x DoF std)
     # The basis-fit residuals underestimate the observation noise an EKF should assume
     # (linearisation error in phase, timing variability between demonstrations): their
-    # variance is multiplied by this factor (25 = std x 5). Chosen on the simulated training
-    # set (phase collapse at 1, best phase and RMSE at 25-100) and checked on intprim's
-    # handwritten demonstrations (best at 10-25).
+    # variance is multiplied by this factor. 25 is only the fallback of an untuned
+    # ``BipModel.train``; ``bip_ros.core.tuning.train_tuned`` (what ``bip-ros train`` runs)
+    # chooses the factor of the observed DoFs by cross-validation unless it is given.
     noise_inflation: float = 25.0
 
     def to_dict(self) -> dict:
@@ -81,6 +89,8 @@ class BipModel:
     shrinkage: float
     training: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
+    phase_accel_noise: float | None = None   # tuned phase process noise (1/s^3); None: untuned
+    noise_tuning: dict = field(default_factory=dict)   # how the noise was chosen (CV record)
 
     # ------------------------------------------------------------------ derived layout
     @property
@@ -271,6 +281,9 @@ class BipModel:
                         ('sample_rate_hz', self.sample_rate_hz)):
             if not (math.isfinite(v) and v > 0):
                 raise ModelError(f'{name} must be positive, got {v}')
+        q = self.phase_accel_noise
+        if q is not None and not (math.isfinite(q) and q >= 0):
+            raise ModelError(f'phase_accel_noise must be a finite number >= 0, got {q}')
         if not np.allclose(self.cov_w, self.cov_w.T, rtol=1e-10, atol=1e-12):
             raise ModelError('cov_w is not symmetric')
         try:
@@ -288,6 +301,7 @@ class BipModel:
             'phase_velocity_var': self.phase_velocity_var, 'sample_rate_hz': self.sample_rate_hz,
             'n_demos': self.n_demos, 'shrinkage': self.shrinkage,
             'training': self.training, 'info': self.info,
+            'phase_accel_noise': self.phase_accel_noise, 'noise_tuning': self.noise_tuning,
         }
 
     def save(self, path: str | Path) -> Path:
@@ -326,9 +340,9 @@ class BipModel:
             raise ModelError(f'{path}: not a bip_ros model file (format {header.get("format")!r})'
                              if isinstance(header, dict) else f'{path}: bad model header')
         version = header.get('format_version')
-        if version != FORMAT_VERSION:
+        if version not in READABLE_VERSIONS:
             raise ModelError(f'{path}: model format version {version!r}, this bip_ros reads '
-                             f'version {FORMAT_VERSION}')
+                             f'versions {", ".join(map(str, READABLE_VERSIONS))}')
         try:
             model = cls(
                 dof_names=[str(n) for n in header['dof_names']],
@@ -343,7 +357,10 @@ class BipModel:
                 phase_velocity_var=float(header['phase_velocity_var']),
                 sample_rate_hz=float(header['sample_rate_hz']), n_demos=int(header['n_demos']),
                 shrinkage=float(header['shrinkage']), training=dict(header.get('training', {})),
-                info=dict(header.get('info', {})))
+                info=dict(header.get('info', {})),
+                phase_accel_noise=(None if header.get('phase_accel_noise') is None
+                                   else float(header['phase_accel_noise'])),
+                noise_tuning=dict(header.get('noise_tuning') or {}))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f'{path}: bad model header field ({type(exc).__name__}: {exc})') from None
         try:

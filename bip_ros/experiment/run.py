@@ -58,9 +58,10 @@ def training_demos(size: ProtocolSize, seed: int, sim) -> list:
 
 def train_model(demos: list, seed: int, sim):
     """The ``BipModel`` of ``demos``: hand x/y/z observed, the measured pressures controlled."""
-    from bip_ros.core.model import BipModel
+    from bip_ros.core.tuning import train_tuned
     names = ['hand_x', 'hand_y', 'hand_z', *sim.muscles.names]
-    model = BipModel.train([recording_array(d) for d in demos], slice(0, 3), dof_names=names,
+    model = train_tuned([recording_array(d) for d in demos], slice(0, 3),
+                        participants=[d.info.get('participant') for d in demos], dof_names=names,
                            units=['m'] * 3 + ['Pa'] * sim.muscles.n, sample_rate_hz=RATE_HZ,
                            info={'source': 'bip-ros report', 'seed': seed})
     return model
@@ -151,7 +152,9 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
         static = run_static(size, seed, sim)
     say(f'  {len(static)} static interactions ({timings["static tests"]:.1f} s)')
 
-    q = DEFAULT_PHASE_ACCEL_NOISE if phase_accel_noise is None else phase_accel_noise
+    from bip_ros.core.filter import resolve_phase_accel_noise
+    q = resolve_phase_accel_noise(model, DEFAULT_PHASE_ACCEL_NOISE if phase_accel_noise is None
+                                  else phase_accel_noise)
     bip, pause = bip_scenarios(size, seed)
     pairs = bip + pause
     if graph is not None and graph.get('limit'):

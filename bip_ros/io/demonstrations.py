@@ -109,15 +109,22 @@ def load_inputs(inputs: Sequence[str], observed_columns: str | None, rate_hz: fl
 
 def train_model(demos: list[Demonstration], n_basis: int = 15, width: float | None = None,
                 scale: bool = True, shrinkage: float | None = None,
-                noise_inflation: float | None = None):
-    """A ``BipModel`` trained on ``demos`` (all at one sample rate)."""
-    from bip_ros.core.model import BipModel
+                noise_inflation: float | None = None, phase_accel_noise: float | None = None,
+                show_progress: bool = False, log=None):
+    """A ``BipModel`` trained on ``demos`` (all at one sample rate), its noise chosen by
+    cross-validation across demonstrators (``bip_ros.core.tuning.train_tuned``):
+    leave-one-participant-out when the inputs carry a ``participant`` (bag ``custom_data``),
+    k-fold otherwise. ``noise_inflation`` / ``phase_accel_noise`` fix either instead."""
+    from bip_ros.core.tuning import train_tuned
     first = demos[0]
     if len({s.rate_hz for s in demos}) != 1:
         raise InputError('inputs have different sample rates')
-    return BipModel.train([s.data for s in demos], first.observed_idx, dof_names=first.dof_names,
-                          units=first.units, sample_rate_hz=first.rate_hz, n_basis=n_basis,
-                          width=width, scale=scale, shrinkage=shrinkage,
-                          info={'sources': len(demos)},
-                          **({} if noise_inflation is None
-                             else {'noise_inflation': noise_inflation}))
+    parts = [s.info.get('participant') for s in demos]
+    participants = parts if all(parts) else None
+    return train_tuned([s.data for s in demos], first.observed_idx, participants=participants,
+                       progress=show_progress, log=log, phase_accel_noise=phase_accel_noise,
+                       dof_names=first.dof_names, units=first.units,
+                       sample_rate_hz=first.rate_hz, n_basis=n_basis, width=width, scale=scale,
+                       shrinkage=shrinkage, info={'sources': len(demos)},
+                       **({} if noise_inflation is None
+                          else {'noise_inflation': noise_inflation}))

@@ -32,10 +32,9 @@ __all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'BipPolicyConfig', 'InferenceStep', 'Pol
 
 
 DEFAULT_PHASE_ACCEL_NOISE: float = node_spec('bip_node')['phase_accel_noise'].default
-"""Phase-acceleration noise of the closed loop's filter (1/s^3): bip_node's
-``phase_accel_noise`` (``bip_ros.params.nodes.bip_node``), so the report and the graph run the
-same filter. (This was 1e-4 here: with 1e-3 the simulated slow reaches stall near phase 0.3;
-with 1e-4 the recorded slow bag stalls at phase 0.90, below ``end_phase``.)"""
+"""Phase-acceleration noise of the closed loop's filter: bip_node's ``phase_accel_noise``
+(``bip_ros.params.nodes.bip_node``), so the report and the graph run the same filter. Its
+default is negative: the model's value (chosen by cross-validation at training)."""
 
 
 def _default_filter_config() -> FilterConfig:

@@ -10,6 +10,7 @@ import numpy as np
 
 from bip_ros.core.evaluation import evaluate_sequence
 from bip_ros.core.model import BipModel
+from bip_ros.core.tuning import train_tuned
 
 from .partner import Partner, make_participants
 from .protocol import (TRAINING_END_POINTS, Simulator, run_interactions, training_set,
@@ -53,8 +54,10 @@ def learnability_table(seed: int = 0, n_people: int = 4, n_trajectories: int = 1
     sim = Simulator.load(seed)
     train = training_set(seed=seed, sim=sim)
     names = ['hand_x', 'hand_y', 'hand_z'] + list(train[0].muscle_names)
-    model = BipModel.train([r.to_array() for r in train], slice(0, 3), dof_names=names,
-                           n_basis=n_basis)
+    model = train_tuned([r.to_array() for r in train], slice(0, 3),
+                        participants=[r.info.get('participant') for r in train],
+                        dof_names=names, units=['m'] * 3 + ['Pa'] * (len(names) - 3),
+                        n_basis=n_basis)
     test = heldout_recordings(sim, seed, n_people, n_trajectories=n_trajectories)
     rows: dict[str, dict[str, list]] = {}
     for rec in test:

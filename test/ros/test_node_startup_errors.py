@@ -71,7 +71,7 @@ def _rename_muscle(header, arrays):
 
 
 def _version_2(header, arrays):
-    header['format_version'] = 2
+    header['format_version'] = 3
 
 
 def _write(path, content):
@@ -102,7 +102,7 @@ BAD_FILES = {
     ('bip_node', ['-p', 'model_path:={fewer_muscles.npz}'], 'model has 26 controlled DoFs, '
                                                             'expected 27'),
     ('bip_node', ['-p', 'model_path:={renamed_muscle.npz}'], "'biceps_extra'"),
-    ('bip_node', ['-p', 'model_path:={version_2.npz}'], 'format version 2'),
+    ('bip_node', ['-p', 'model_path:={version_2.npz}'], 'format version 3'),
     ('bip_node', ['-p', 'model_path:={missing.npz}'], 'no such model file'),
     ('bip_node', ['--params-file', '{bip_wrong_type.yaml}'], "'publish_rate_hz'"),
     ('smoother', ['--params-file', '{smoother_wrong_type.yaml}'], "'alpha'"),

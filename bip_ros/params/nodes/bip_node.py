@@ -3,7 +3,8 @@
 Parameters marked dynamic take effect at once; the other writable ones (the filter tuning,
 the input checks) when the node is next configured. ``phase_accel_noise`` is also the
 closed-loop simulator's value (``bip_ros.sim.closed_loop``), so ``bip-ros report`` and the
-graph run the same filter.
+graph run the same filter. Both noise parameters default to the model's values (chosen at
+training by cross-validation, ``bip_ros.core.tuning``); set them only to override.
 """
 from bip_ros.params.nodes.muscles import MUSCLE_PARAMS
 from bip_ros.params.spec import NodeSpec, ParamSpec as P
@@ -50,9 +51,10 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       'dropped', 'm', length=3),
     P('frame_id', 'str', 'base_link', 'expected hand frame (empty frame ids are accepted)',
       dynamic=True),
-    P('phase_accel_noise', 'float', 1e-3, 'filter phase-acceleration noise (the model carries '
-      'its noise inflation, so the run-time scale is 1)', '1/s^3', 0.0, 10.0),
-    P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise", '',
-      1e-6, 1e6),
+    P('phase_accel_noise', 'float', -1.0, 'filter phase-acceleration noise; negative: the '
+      "model's (chosen by cross-validation at training; 1e-3 for an untuned model)", '1/s^3',
+      -1.0, 10.0),
+    P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise (1: the "
+      "model's, chosen by cross-validation at training)", '', 1e-6, 1e6),
 ), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
     lifecycle=True)
