@@ -361,7 +361,6 @@ class BipFilter:
         return r.controlled[0], r.observed[0]
 
     def _evaluate(self, phases: np.ndarray, times: np.ndarray, with_std: bool) -> Rollout:
-        m = self.model
         n = phases.shape[0]
         ctl = np.empty((n, self._ctl.size)) if len(self._ctl_groups) > 1 else None
         std = np.empty((n, self._ctl.size)) if with_std else None
