@@ -2,8 +2,9 @@
 
 Every function takes the same ``ClaimInputs`` and returns a frozen ``ClaimResult``: the
 claim's id, statement and figure, the verdict, the criterion it was judged by, the numbers
-it rests on (``numbers``, plus the names they refer to in ``labels``) and which parts of the
-criterion failed. The prose the report shows is written from these by
+it rests on (``numbers``, plus the names they refer to in ``labels``), which parts of the
+criterion failed, and ``by_construction``: what of the verdict the simulated protocol builds
+in (empty when nothing). The prose the report shows is written from these by
 ``bip_ros.experiment.evidence``; nothing here formats text.
 """
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from bip_ros.experiment.settings import MOVING, PERIODS, PHASE_TOLERANCE, SIGNIFICANCE
-from bip_ros.experiment.statistics import mann_whitney_p, median
+from bip_ros.experiment.statistics import mann_whitney_p, median, min_mann_whitney_p
 
 __all__ = ['HOLDS', 'DOES_NOT_HOLD', 'NOT_TESTABLE', 'VERDICTS', 'ClaimSpec', 'ClaimResult',
            'ClaimInputs', 'CLAIMS', 'CLAIM_SPECS', 'CLAIM_FUNCTIONS', 'evaluate_claims',
@@ -37,7 +38,16 @@ class ClaimSpec:
     statement: str
     figure: str
     criterion: str
+    by_construction: str = ''         # what the simulation builds in ('' = nothing)
 
+
+#: the simulated protocol's timing: leading BIP partners vs following static ones
+_LEAD_VS_FOLLOW = ('the simulated BIP partners lead (reach onset = go signal + a 0.2-0.4 s '
+                   'reaction delay) while the static partners follow an open-loop robot ramp '
+                   'that starts at 1 s and react only once the robot hand has moved 1 cm '
+                   '(sim.protocol.OpenLoopPolicy, sim.partner follow mode)')
+_NO_PATH = ('the simulated human has no path to the pressures, and a muscle un-actuated in a '
+            'static trajectory stays at its rest pressure, so ')
 
 CLAIM_SPECS = (
     ClaimSpec('phase_speed', 'The phase at the end of each period (before move, moving, after '
@@ -63,26 +73,43 @@ CLAIM_SPECS = (
               'the no-pause case'),
     ClaimSpec('ttc_new', "BIP's Time-to-Completion is below the static trajectories' for new "
               'participants (NT).', 'ttc.png, Table 1',
-              'the smallest NT mean is a BIP row and BIP (normal) is below every static row'),
+              'the smallest NT mean is a BIP row and BIP (normal) is below every static row, '
+              f'one-sided Mann-Whitney p < {SIGNIFICANCE} against the best static row',
+              'yes, in part or in whole: ' + _LEAD_VS_FOLLOW + ', so the static human finishes '
+              'later whatever the robot does; section 6a (fair comparison) gives the static '
+              'trajectories leading partners and shows what is left'),
     ClaimSpec('ttc_all', "BIP's mean Time-to-Completion is below the static trajectories' for "
               'all participants (All).', 'ttc.png, Table 1',
-              'the smallest All mean is a BIP row and BIP (normal) is below every static row'),
+              'the smallest All mean is a BIP row and BIP (normal) is below every static row, '
+              f'one-sided Mann-Whitney p < {SIGNIFICANCE} against the best static row',
+              'yes, in part or in whole: ' + _LEAD_VS_FOLLOW + ', so the static human finishes '
+              'later whatever the robot does; section 6a (fair comparison) gives the static '
+              'trajectories leading partners and shows what is left'),
     ClaimSpec('ttc_variance', 'The Time-to-Completion variance is smaller for the static '
               'trajectories than for BIP.', 'Table 1',
-              'mean TTC variance (All) of the static rows < that of the BIP rows'),
+              'mean TTC variance (All) of the static rows < that of the BIP rows',
+              'partly: every static interaction runs the same open-loop 1-4 s robot ramp and '
+              'the following simulated human is timed by it, so the static spread is small by '
+              'design'),
     ClaimSpec('moves_earlier', 'The human begins moving earlier with BIP than with the static '
               'trajectories (earlier velocity peak).', 'hand_distributions.png',
-              'the mean hand speed peaks earlier with BIP than with the static trajectories'),
+              'the mean hand speed peaks earlier with BIP than with the static trajectories',
+              'yes: ' + _LEAD_VS_FOLLOW + '; nothing BIP does enters the simulated human\'s '
+              'onset, so the earlier peak is the protocol\'s, not BIP\'s'),
     ClaimSpec('correlations', 'With BIP every muscle actuated in training correlates with the '
               'hand (|r| > 0.5); in the static scenarios muscles that are not actuated do not.',
               'correlations.png',
               'share of pairs with max |r| > 0.5: BIP (trained muscles) > 0.9 and static '
-              '(un-actuated muscles) < 0.1'),
+              '(un-actuated muscles) < 0.1',
+              'static half: ' + _NO_PATH + 'its share of correlated pairs is 0 by design; only '
+              'the BIP half is a test'),
     ClaimSpec('histogram', 'Sliding-window correlation of a muscle that is un-actuated in the '
               'static scenarios with hand y: about Gaussian around 0 for static, bimodal at -1 '
               'and +1 for BIP.', 'correlation_histogram.png',
               'static: |mean r| < 0.2 and < 5 % beyond 0.8; BIP: at each end the [0.8, 1] bin is '
-              'denser than (0.4, 0.8) and the ends hold > 3x the static share (min 1 %)'),
+              'denser than (0.4, 0.8) and the ends hold > 3x the static share (min 1 %)',
+              'static half: ' + _NO_PATH + 'the static histogram correlates sensor noise with '
+              'tracking noise and is centred at 0 by design; only the BIP half is a test'),
 )
 
 #: ``(key, statement, figure)`` per claim, in report order
@@ -103,6 +130,7 @@ class ClaimResult:
     labels: Mapping[str, str] = field(default_factory=dict)
     failed: tuple[str, ...] = ()      # the parts of the criterion that failed
     reason: str = ''                  # why it is not testable
+    by_construction: str = ''         # what the simulation builds in ('' = nothing)
 
 
 def _result(key: str, numbers: dict, labels: dict | None = None,
@@ -110,13 +138,17 @@ def _result(key: str, numbers: dict, labels: dict | None = None,
     s = _SPEC[key]
     return ClaimResult(s.key, s.statement, s.figure, DOES_NOT_HOLD if failed else HOLDS,
                        s.criterion, MappingProxyType(dict(numbers)),
-                       MappingProxyType(dict(labels or {})), tuple(failed))
+                       MappingProxyType(dict(labels or {})), tuple(failed),
+                       by_construction=s.by_construction)
 
 
-def _untestable(key: str, reason: str, labels: dict | None = None) -> ClaimResult:
+def _untestable(key: str, reason: str, labels: dict | None = None,
+                numbers: dict | None = None) -> ClaimResult:
     s = _SPEC[key]
     return ClaimResult(s.key, s.statement, s.figure, NOT_TESTABLE, s.criterion,
-                       MappingProxyType({}), MappingProxyType(dict(labels or {})), (), reason)
+                       MappingProxyType(dict(numbers or {})),
+                       MappingProxyType(dict(labels or {})), (), reason,
+                       by_construction=s.by_construction)
 
 
 @dataclass(frozen=True)
@@ -218,13 +250,19 @@ def _ttc_below(key: str, col: str, d: ClaimInputs) -> ClaimResult:
         return _untestable(key, f'no {col} interactions', {'column': col})
     best_static = min(sm, key=sm.get)
     best = next(r for r in rows if cells[(r, col)]['best'])
-    p = mann_whitney_p(cells[('BIP (normal)', col)]['values'], cells[(best_static, col)]['values'],
-                       alternative='less')
+    a, b = cells[('BIP (normal)', col)]['values'], cells[(best_static, col)]['values']
+    labels = {'column': col, 'best': best, 'best_static': best_static}
     n = {**{f'mean.{r}': m for r, m in bm.items()}, **{f'mean.{r}': m for r, m in sm.items()},
-         'p_normal_vs_best_static': p, 'significance': SIGNIFICANCE}
+         'significance': SIGNIFICANCE, 'n_normal': len(a), 'n_best_static': len(b)}
+    if min_mann_whitney_p(len(a), len(b)) >= SIGNIFICANCE:
+        return _untestable(key, f'{col}: {len(a)} BIP (normal) and {len(b)} {best_static} '
+                           'interactions are too few for the one-sided Mann-Whitney test to '
+                           f'reach p < {SIGNIFICANCE} (run the full protocol)', labels, n)
+    n['p_normal_vs_best_static'] = p = mann_whitney_p(a, b, alternative='less')
     failed = tuple(f for f, bad in (('normal_not_below', not bm['BIP (normal)'] < min(sm.values())),
-                                    ('static_best', best not in bip_rows)) if bad)
-    return _result(key, n, {'column': col, 'best': best, 'best_static': best_static}, failed)
+                                    ('static_best', best not in bip_rows),
+                                    ('not_significant', not p < SIGNIFICANCE)) if bad)
+    return _result(key, n, labels, failed)
 
 
 def claim_ttc_new(d: ClaimInputs) -> ClaimResult:
@@ -240,8 +278,14 @@ def claim_ttc_all(d: ClaimInputs) -> ClaimResult:
 def claim_ttc_variance(d: ClaimInputs) -> ClaimResult:
     """The static trajectories' TTC varies less than BIP's."""
     cells, rows = d.table['cells'], d.table['rows']
-    sv = float(np.mean([cells[(r, 'All')]['var'] for r in rows if r.startswith('Static')]))
-    bv = float(np.mean([cells[(r, 'All')]['var'] for r in rows if r.startswith('BIP')]))
+    # a row with fewer than 2 interactions has no variance (statistics.variance gives 0)
+    sv = [cells[(r, 'All')]['var'] for r in rows if r.startswith('Static')
+          and cells[(r, 'All')]['n'] > 1]
+    bv = [cells[(r, 'All')]['var'] for r in rows if r.startswith('BIP')
+          and cells[(r, 'All')]['n'] > 1]
+    if not (sv and bv):
+        return _untestable('ttc_variance', 'no static or no BIP row with 2 interactions')
+    sv, bv = float(np.mean(sv)), float(np.mean(bv))
     return _result('ttc_variance', {'static_variance': sv, 'bip_variance': bv},
                    failed=() if sv < bv else ('static_not_smaller',))
 

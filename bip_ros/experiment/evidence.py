@@ -78,7 +78,7 @@ def _pause(c: ClaimResult) -> str:
 def _ttc_below(c: ClaimResult) -> str:
     n, lab = c.numbers, c.labels
     means = {k[5:]: v for k, v in n.items() if k.startswith('mean.')}
-    p, sig = n['p_normal_vs_best_static'], n['significance']
+    p, sig = n.get('p_normal_vs_best_static', float('nan')), n['significance']
     ev = (f'{lab["column"]}: BIP means ' + ', '.join(
         f'{r[5:-1]} {fmt(m, 3)}' for r, m in means.items() if r.startswith('BIP'))
         + '; static means ' + ', '.join(
@@ -90,6 +90,8 @@ def _ttc_below(c: ClaimResult) -> str:
         ev += ' BIP (normal) is not below every static trajectory.'
     elif 'static_best' in c.failed:
         ev += f' The smallest mean is a static trajectory ({lab["best"]}).'
+    if 'not_significant' in c.failed:
+        ev += f' The difference is not significant (p >= {sig}).'
     return ev
 
 

@@ -219,18 +219,51 @@ def _hand_section() -> list[str]:
         '']
 
 
+def _esc(x: str) -> str:
+    """``x`` with its pipes escaped, to keep a table's columns."""
+    return x.replace('|', '\\|')
+
+
 def _claims_section(claims) -> list[str]:
     held = sum(c.verdict == HOLDS for c in claims)
+    built = sum(bool(c.by_construction) for c in claims)
     lines = [f'## 6. The paper\'s claims in simulation ({held} of {len(claims)} hold)',
              '',
-             'Verdicts are computed from this run\'s data with the stated criteria.',
+             'Verdicts are computed from this run\'s data with the stated criteria; TTC verdicts '
+             f'need the one-sided Mann-Whitney test they print to give p < {SIGNIFICANCE}. '
+             f'**Built in by the simulation** marks the {built} claims whose verdict the '
+             'simulated protocol produces in whole or in part, whatever BIP does; section 6a '
+             'removes the built-in lead and judges claims 5-8 again.',
              '',
-             '| # | claim | figure | verdict | evidence |',
-             '|---|---|---|---|---|']
+             '| # | claim | figure | verdict | evidence | built in by the simulation |',
+             '|---|---|---|---|---|---|']
     for i, c in enumerate(claims, 1):
-        esc = lambda x: x.replace('|', '\\|')  # noqa: E731 - keep the table's columns
-        lines.append(f'| {i} | {esc(c.statement)} | {c.figure} | **{c.verdict}** | '
-                     f'{esc(evidence(c))} |')
+        lines.append(f'| {i} | {_esc(c.statement)} | {c.figure} | **{c.verdict}** | '
+                     f'{_esc(evidence(c))} | {_esc(c.by_construction) or "no"} |')
+    return lines
+
+
+def _fair_section(fair, claims) -> list[str]:
+    """Section 6a: claims 5-8 without the lead the simulated protocol builds in."""
+    if fair is None:
+        return []
+    from bip_ros.experiment.fair import FAIR_DESIGN
+    number = {c.key: i for i, c in enumerate(claims, 1)}
+    lines = ['', '### 6a. Without the built-in lead (fair comparison)', '',
+             'In the protocol above the BIP partners lead while the static partners follow a '
+             'robot ramp that starts at 1 s, so the static human starts later whatever either '
+             f'robot does. Here: {FAIR_DESIGN} ({fair.n_static} static interactions). '
+             'Measured pressures reaching the TTC robot threshold in some window: '
+             + ', '.join(f'{k} {_fmt(v * 100, 0)} %' for k, v in
+                         fair.robot_reaches_threshold.items())
+             + ' of the interactions. Table I again, with these rows:', '',
+             *_ttc_markdown(fair.table), '',
+             '| # | claim | verdict, paper protocol | verdict, fair comparison | evidence '
+             '(fair) | still built in |',
+             '|---|---|---|---|---|---|']
+    for c, o in zip(fair.claims, fair.original):
+        lines.append(f'| {number[c.key]} | {_esc(c.statement)} | {o.verdict} | **{c.verdict}** | '
+                     f'{_esc(evidence(c))} | {_esc(c.by_construction) or "no"} |')
     return lines
 
 
@@ -258,5 +291,6 @@ def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float) -
              *_correlation_section(a.corr),
              *_hand_section(),
              *_claims_section(a.claims),
+             *_fair_section(getattr(a, 'fair', None), a.claims),
              *_notes(exp.graph)]
     return '\n'.join(lines)

@@ -12,6 +12,7 @@ import numpy as np
 from bip_ros.experiment.claims import ClaimInputs, ClaimResult, evaluate_claims
 from bip_ros.experiment.correlations import correlation_data
 from bip_ros.experiment.evidence import evidence
+from bip_ros.experiment.fair import FairComparison, fair_comparison
 from bip_ros.experiment.figures import draw_figures, trajectory_muscle
 from bip_ros.experiment.markdown import render_markdown
 from bip_ros.experiment.run import Experiment, run_experiment
@@ -32,6 +33,7 @@ class Analysis:
     hands: dict                       # statistics.hand_profiles
     claims: list[ClaimResult]
     trajectory_muscle: int
+    fair: FairComparison | None = None   # the comparison without the built-in lead
 
 
 def analyse(exp: Experiment) -> Analysis:
@@ -42,15 +44,29 @@ def analyse(exp: Experiment) -> Analysis:
     stats = phase_stats(items, ends)
     corr = correlation_data(items, exp.demos, exp.sim)
     hands = hand_profiles(items)
+    rest = np.asarray(exp.sim.muscles.rest_pa, float)
     claims = evaluate_claims(ClaimInputs(table, stats, items, corr, hands,
-                                         exp.model.phase_velocity_mean,
-                                         np.asarray(exp.sim.muscles.rest_pa, float)))
-    return Analysis(table, ends, stats, corr, hands, claims, trajectory_muscle(items))
+                                         exp.model.phase_velocity_mean, rest))
+    fair = (fair_comparison(items, exp.lead_static, claims, exp.model.phase_velocity_mean, rest)
+            if exp.lead_static else None)
+    return Analysis(table, ends, stats, corr, hands, claims, trajectory_muscle(items), fair)
 
 
 def _claim_dict(c: ClaimResult) -> dict:
     return {'key': c.key, 'claim': c.statement, 'figure': c.figure, 'verdict': c.verdict,
-            'evidence': evidence(c), 'criterion': c.criterion, 'numbers': dict(c.numbers)}
+            'evidence': evidence(c), 'criterion': c.criterion, 'numbers': dict(c.numbers),
+            'by_construction': c.by_construction}
+
+
+def _fair_dict(f: FairComparison | None) -> dict | None:
+    from bip_ros.experiment.fair import FAIR_DESIGN
+    if f is None:
+        return None
+    return {'design': FAIR_DESIGN, 'n_static_interactions': f.n_static,
+            'robot_reaches_threshold': f.robot_reaches_threshold,
+            'ttc': {f'{r}|{c}': dict(cell) for (r, c), cell in f.table['cells'].items()},
+            'claims': [{**_claim_dict(c), 'verdict_paper_protocol': o.verdict}
+                       for c, o in zip(f.claims, f.original)]}
 
 
 def summary_dict(exp: Experiment, a: Analysis, quick: bool, n_test: int,
@@ -67,6 +83,7 @@ def summary_dict(exp: Experiment, a: Analysis, quick: bool, n_test: int,
         'phase': {g: {p: {k: np.asarray(v).tolist() for k, v in d.items()}
                       for p, d in per.items()} for g, per in a.stats.items()},
         'claims': [_claim_dict(c) for c in a.claims],
+        'fair_comparison': _fair_dict(a.fair),
         'trajectory_muscle': exp.sim.muscles.names[a.trajectory_muscle],
         'histogram_muscle': a.corr['muscle_name'],
         'timings_s': exp.timings, 'elapsed_s': elapsed,

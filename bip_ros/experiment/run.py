@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from bip_ros.experiment.interactions import Interaction, recording_array
@@ -13,7 +13,7 @@ from bip_ros.experiment.settings import RATE_HZ, SPEEDS, STATIC_SPEED, ProtocolS
 from bip_ros.experiment.statistics import ttc
 
 __all__ = ['Experiment', 'BipRun', 'run_experiment', 'training_demos', 'train_model', 'run_static',
-           'bip_scenarios', 'run_bip_core', 'run_bip_through_graph', 'collect_interactions']
+           'run_static_leading', 'static_interactions', 'bip_scenarios', 'run_bip_core', 'run_bip_through_graph', 'collect_interactions']
 
 
 @dataclass
@@ -29,6 +29,8 @@ class Experiment:
     timings: dict[str, float]         # stage -> seconds, in run order
     phase_accel_noise: float
     graph: dict | None                # graph facts when the BIP part ran through the graph
+    #: the static trajectories with leading partners (``fair``), not the paper's protocol
+    lead_static: list[Interaction] = field(default_factory=list)
 
 
 @dataclass
@@ -74,6 +76,26 @@ def run_static(size: ProtocolSize, seed: int, sim) -> list:
                            duration_s=size.duration_s, sim=sim)
 
 
+def run_static_leading(size: ProtocolSize, seed: int, sim) -> list:
+    """The static trajectories with the BIP partners at the static speed, leading
+    (``sim.protocol.static_lead_test_set``; the fair comparison of ``experiment.fair``)."""
+    from bip_ros.sim.protocol import static_lead_test_set
+    return static_lead_test_set(seed=seed, n_trained=size.n_trained, n_new=size.n_new,
+                                speed=STATIC_SPEED, n_repetitions=size.n_repetitions,
+                                duration_s=size.duration_s, sim=sim)
+
+
+def static_interactions(static: list) -> list[Interaction]:
+    """One ``Interaction`` (kind 'static', row 'Static (k)') per static recording."""
+    items = []
+    for rec in static:
+        k = int(rec.info['trajectory_id'][1:])
+        items.append(Interaction('static', f'Static ({k})', rec.info['speed'],
+                                 rec.info['participant'],
+                                 rec.info['trained_participant'] == 'true', rec))
+    return items
+
+
 def bip_scenarios(size: ProtocolSize, seed: int) -> tuple[list, list]:
     """``(BIP (partner, info) pairs at every speed, pause pairs)``."""
     from bip_ros.sim.protocol import bip_test_partners
@@ -111,12 +133,7 @@ def run_bip_through_graph(model, sim, partners: list, infos: list, duration_s: f
 def collect_interactions(static: list, bip: BipRun, partners: list,
                          n_bip: int) -> list[Interaction]:
     """Static then BIP then pause ``Interaction``s (the first ``n_bip`` of ``bip`` are BIP)."""
-    items: list[Interaction] = []
-    for rec in static:
-        k = int(rec.info['trajectory_id'][1:])
-        items.append(Interaction('static', f'Static ({k})', rec.info['speed'],
-                                 rec.info['participant'],
-                                 rec.info['trained_participant'] == 'true', rec))
+    items: list[Interaction] = static_interactions(static)
     for j, (rec, partner, hist) in enumerate(zip(bip.recs, partners, bip.histories)):
         kind = 'pause' if j >= n_bip else 'bip'
         speed = rec.info['speed']
@@ -150,6 +167,10 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
     with _timed(timings, 'static tests'):
         static = run_static(size, seed, sim)
     say(f'  {len(static)} static interactions ({timings["static tests"]:.1f} s)')
+    with _timed(timings, 'static tests, leading partners'):
+        lead_static = static_interactions(run_static_leading(size, seed, sim))
+    say(f'  {len(lead_static)} static interactions with leading partners (fair comparison, '
+        f'{timings["static tests, leading partners"]:.1f} s)')
 
     q = DEFAULT_PHASE_ACCEL_NOISE if phase_accel_noise is None else phase_accel_noise
     bip, pause = bip_scenarios(size, seed)
@@ -172,6 +193,6 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
     say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions ({timings[key]:.1f} s)')
     with _timed(timings, 'TTC'):
         items = collect_interactions(static, run, partners, n_bip)
-        for it in items:
+        for it in items + lead_static:
             it.ttc = ttc(it.rec)
-    return Experiment(size, seed, sim, model, demos, items, timings, q, run.graph)
+    return Experiment(size, seed, sim, model, demos, items, timings, q, run.graph, lead_static)

@@ -9,7 +9,7 @@ from bip_ros.experiment.settings import (MOVING, RATE_HZ, SIGNIFICANCE, TTC_THRE
                                          TTC_THRESHOLD_MPA2, TTC_WINDOW_S)
 
 __all__ = ['ttc', 'ttc_table', 'period_ends', 'phase_stats', 'hand_profiles', 'median',
-           'variance', 'mann_whitney_p']
+           'variance', 'mann_whitney_p', 'min_mann_whitney_p']
 
 
 def median(x) -> float:
@@ -130,3 +130,11 @@ def hand_profiles(items: list[Interaction]) -> dict:
                      'vel_mean': vel.mean(0), 'vel_std': vel.std(0),
                      'speed_mean': speed.mean(0), 'n': len(group)}
     return out
+
+
+def min_mann_whitney_p(n_a: int, n_b: int) -> float:
+    """The smallest one-sided p value the exact Mann-Whitney U test can give for samples of
+    ``n_a`` and ``n_b`` values (every value of one below every value of the other):
+    ``1 / C(n_a + n_b, n_a)``; 1 when a sample is empty."""
+    from math import comb
+    return 1.0 / comb(n_a + n_b, n_a) if n_a and n_b else 1.0

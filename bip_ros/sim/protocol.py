@@ -28,7 +28,7 @@ from bip_ros.sim.robot import RobotModel
 
 __all__ = ['RobotPolicy', 'OpenLoopPolicy', 'Simulator', 'run_interaction', 'run_interactions',
            'TRAINING_END_POINTS', 'STATIC_TEST_END_POINTS', 'training_trajectories',
-           'training_set', 'static_test_set', 'bip_test_partners']
+           'training_set', 'static_test_set', 'bip_test_partners', 'static_lead_test_set']
 
 RobotPolicy = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 """``policy(t, hand_t (k,), hand (k, 3)) -> reference (n_muscles,) Pa``, called at 10 Hz
@@ -251,3 +251,31 @@ def bip_test_partners(seed: int = 0, n_trained: int = 3, n_new: int = 5,
                              'goal': ' '.join(f'{v:.4f}' for v in goal),
                              'pause_s': f'{pause_s:g}', 'seed': str(seed)}))
     return out
+
+
+def static_lead_test_set(seed: int = 0, n_trained: int = 3, n_new: int = 5,
+                         speed: str = 'normal', n_repetitions: int = 2,
+                         end_points: np.ndarray = STATIC_TEST_END_POINTS,
+                         duration_s: float = 10.0, sim: Simulator | None = None,
+                         ) -> list[Recording]:
+    """The static open-loop trajectories with *leading* partners: the fair counterpart of the
+    BIP scenarios, not part of the paper's protocol.
+
+    Every partner is the one ``bip_test_partners`` draws for ``speed`` (same participant, pace,
+    reaction delay, own end point and noise seed), run once against each static trajectory:
+    the human starts from the go signal exactly as with BIP, so the human's half of any
+    BIP-vs-static difference is the same in both conditions (in ``static_test_set`` the human
+    follows a robot ramp that only starts at 1 s).
+    """
+    sim = sim if sim is not None else Simulator.load(seed)
+    pols = training_trajectories(sim, end_points, seed + 1)
+    pairs = bip_test_partners(seed=seed, n_trained=n_trained, n_new=n_new, speeds=(speed,),
+                              n_repetitions=n_repetitions)
+    partners, policies, infos = [], [], []
+    for proto, info in pairs:
+        for k, pol in enumerate(pols):
+            partners.append(Partner(proto.params, proto.speed, 'lead', goal=proto.goal))
+            policies.append(pol)
+            infos.append({**info, 'kind': 'static_test', 'trajectory_id': f'S{k + 1:02d}'})
+    return run_interactions(partners, policies, duration_s, sim=sim, seed=seed + 1,
+                            infos=infos)
