@@ -325,16 +325,22 @@ def test_recorder_survives_garbage_and_writes_a_readable_bag(tmp_path):
         assert res.success, res.message
         h.injected += n
         bag = tmp_path / 'demo_001'
-        try:
-            streams = read_streams(bag, ['/pam/state', '/pam/reference', '/human/right_hand'])
-            got = {t: len(s.t) for t, s in streams.items()}
-            err = ''
-        except BagError as exc:                      # a clear error is fine, a crash is not
-            got, err = {}, str(exc)
+        # readable: rosbags opens it as it is (no recovery) and every recorded message is there
+        from rosbags.rosbag2 import Reader
+        with Reader(bag) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+            n_read = sum(1 for _ in reader.messages())
         print(f'\nrecorder: {n} garbage messages published, {rec.messages} recorded; read back '
-              f'{got or err}')
+              f'{counts}')
         assert rec.messages >= n // 2                 # best effort: DDS may drop some
-        assert got or err
+        assert set(counts) == {'/pam/state', '/pam/reference', '/human/right_hand'}
+        assert n_read == sum(counts.values()) == rec.messages
+        # the hand stream decodes whole (NaN and 1e308 are values, not damage)
+        hand = read_streams(bag, ['/human/right_hand'])['/human/right_hand']
+        assert len(hand.t) == counts['/human/right_hand']
+        # the JointState garbage mixes name sets: one clear error naming the topic, no crash
+        with pytest.raises(BagError, match='/pam/state'):
+            read_streams(bag, ['/pam/state', '/pam/reference'])
         SUMMARY.add('recorder: garbage on recorded topics', n, 0, h.crashes, 0)
         assert h.crashes == 0
     finally:

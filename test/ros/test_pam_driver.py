@@ -273,10 +273,16 @@ def test_bad_inputs_on_reference_and_sensor_are_dropped_and_counted(rig):
 
 @pytest.mark.parametrize('rig', [{'reference_max_rate_hz': 10000.0,
                                   'reference_max_age_s': 100.0}], indirect=True)
-def test_adversarial_reference_stream_never_breaks_the_limits(rig):
+def test_adversarial_reference_stream_never_breaks_the_limits(rig, monkeypatch):
     """A seeded stream of 2400 hostile references, fed straight into the subscription callback
-    while the 500 Hz loop runs: no valve command or target outside the limits, no rate above."""
+    while the 500 Hz loop runs: no valve command or target outside the limits, no rate above.
+
+    A NaN stamp cannot be written into a ``builtin_interfaces/Time``; the driver's converted
+    stamp is made NaN for those messages instead (``stamp_to_sec`` patched), and each must be
+    dropped as ``nonfinite`` unless the rate guard dropped it first."""
+    import bip_ros.ros.nodes.pam_driver as driver_module
     m, d = rig.m, rig.driver
+    nan_sent = nan_dropped = 0
     rng = np.random.default_rng(20240611)
     names = list(m.names)
     rig.publish_refs(m.rest_pa, 0.8)
@@ -300,14 +306,28 @@ def test_adversarial_reference_stream_never_breaks_the_limits(rig):
         elif kind == 5:
             nm[rng.integers(0, m.n)] = 'no_such_muscle'
         elif kind == 6:
-            stamp = stamp + rng.choice([-1e6, 1e6, math.nan if False else 3600.0])
+            stamp = stamp + rng.choice([-1e6, 1e6, math.nan, 3600.0])
         elif kind == 7:
             stamp = t_base - 1.0                            # out of order
-        msg = joint_state(nm, np.asarray(vals), sec_to_stamp(max(stamp, 0.0)))
+        nan_stamp = math.isnan(stamp)
+        msg = joint_state(nm, np.asarray(vals), sec_to_stamp(0.0 if nan_stamp else max(stamp, 0.0)))
+        before = d.drops.counts
         try:
-            d._on_reference(msg)
+            if nan_stamp:
+                with monkeypatch.context() as mp:
+                    mp.setattr(driver_module, 'stamp_to_sec', lambda stamp: math.nan)
+                    d._on_reference(msg)
+            else:
+                d._on_reference(msg)
         except Exception:  # noqa: BLE001
             crashes += 1
+        if nan_stamp:
+            after = d.drops.counts
+            grew = {k for k in after if after[k] > before.get(k, 0)}
+            nan_sent += 1
+            nan_dropped += grew == {'/pam/reference:nonfinite'}
+            # valid values and names: dropped for the stamp, or by the rate guard before it
+            assert grew in ({'/pam/reference:nonfinite'}, {'/pam/reference:flood'}), grew
         if k % 8 == 0:
             rig.ex.spin_once(timeout_sec=0.0)
             time.sleep(0.002)
@@ -321,6 +341,7 @@ def test_adversarial_reference_stream_never_breaks_the_limits(rig):
     assert viol == 0
     assert c.rate_hits > 0                  # the stream did push against the rate limit
     assert len(rig.ticks) > 500
+    assert nan_sent > 0 and nan_dropped > 0, (nan_sent, nan_dropped)
 
 
 def test_close_ramps_to_safe_then_vents_and_stops_commands():

@@ -42,19 +42,30 @@ def test_evaluate_at_a_prediction_rate(csv_set, tmp_path):
     model_path = tmp_path / 'm'
     main(['train', str(csv_set / 'train'), '--observed-columns', '0:2', '--out', str(model_path),
           '--quiet'])
-    out = tmp_path / 'e.json'
-    assert main(['evaluate', '--model', str(model_path), str(csv_set / 'test' / 'demo000.csv'),
-                 '--json', str(out), '--rate-hz', '3', '--quiet']) == 0
-    assert json.loads(out.read_text())['inputs'][0]['rmse_100'] >= 0
+    demo = csv_set / 'test' / 'demo000.csv'
+    got = {}
+    for rate in (None, '3'):
+        out = tmp_path / f'e{rate}.json'
+        assert main(['evaluate', '--model', str(model_path), str(demo), '--json', str(out),
+                     '--quiet', *(['--rate-hz', rate] if rate else [])]) == 0
+        got[rate] = json.loads(out.read_text())['inputs'][0]
+    # the prediction rate only changes which roll-outs are timed, never the scores
+    for key in ('rmse_25', 'rmse_50', 'rmse_75', 'rmse_100', 'phase_end', 'n_samples'):
+        assert got['3'][key] == pytest.approx(got[None][key], rel=1e-9), key
+    # and the scores are those of a model that learned: the end is predicted well within
+    # the spread of the controlled signals
+    data = np.loadtxt(demo, delimiter=',')
+    assert got['3']['rmse_100'] < 0.5 * data[:, 2:].std()
+    assert 0 < got['3']['update_ms_mean'] and np.isfinite(got['3']['update_ms_p99'])
 
 
 @pytest.mark.parametrize('content, args, message', [
     (None, ['--observed-columns', '0:1'], 'no such file'),
-    ('', ['--observed-columns', '0:1'], ''),
-    ('1,2\n3\n', ['--observed-columns', '0:1'], ''),
-    ('1,nan\n3,4\n', ['--observed-columns', '0:1'], ''),
-    ('1,2\n3,4\n5,6\n', ['--observed-columns', '0:5'], ''),
-    ('1,2\n3,4\n5,6\n', ['--observed-columns', '0:2'], ''),
+    ('', ['--observed-columns', '0:1'], 'in.csv: no data (empty file)'),
+    ('1,2\n3\n', ['--observed-columns', '0:1'], 'in.csv: line 2 has 1 columns, line 1 has 2'),
+    ('1,nan\n3,4\n', ['--observed-columns', '0:1'], 'line 1 column 2: nan is not a finite'),
+    ('1,2\n3,4\n5,6\n', ['--observed-columns', '0:5'], 'bound 5 out of range for 2 columns'),
+    ('1,2\n3,4\n5,6\n', ['--observed-columns', '0:2'], 'leaves no controlled column'),
     ('1,2\n3,4\n5,6\n', [], 'observed-columns'),
 ])
 def test_bad_csv_input_gets_one_line_and_exit_2(tmp_path, capsys, content, args, message):
