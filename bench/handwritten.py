@@ -38,9 +38,11 @@ def main() -> None:
     test = [str(files[i]) for i in perm[80:]]
     with tempfile.TemporaryDirectory() as tmp:
         model, out = Path(tmp) / 'model', Path(tmp) / 'eval.json'
-        cli(['train', *train, '--observed-columns', '0:1', '--n-basis', args.n_basis,
-             '--out', str(model), '--quiet'])
-        cli(['evaluate', '--model', str(model), *test, '--json', str(out), '--quiet'])
+        if cli(['train', *train, '--observed-columns', '0:1', '--n-basis', args.n_basis,
+                '--out', str(model), '--quiet']) != 0:
+            sys.exit('handwritten.py: bip-ros train failed on the data set (its error is above)')
+        if cli(['evaluate', '--model', str(model), *test, '--json', str(out), '--quiet']) != 0:
+            sys.exit('handwritten.py: bip-ros evaluate failed (its error is above)')
         agg = json.loads(out.read_text())['aggregate']
     ys = np.concatenate([np.loadtxt(f, delimiter=',')[:, 1] for f in test])
     print(f'{len(train)} train / {len(test)} test files, y spread (std) {ys.std():.3f}')

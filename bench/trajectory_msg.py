@@ -17,9 +17,14 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
-from builtin_interfaces.msg import Duration, Time  # noqa: E402
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
+try:
+    from builtin_interfaces.msg import Duration, Time  # noqa: E402
+    from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+except ImportError as exc:
+    sys.exit(f'trajectory_msg.py: needs ROS 2 (rclpy, trajectory_msgs) importable: {exc}; '
+             'source the ROS 2 setup script first')
 
 from bip_ros import paths  # noqa: E402
 from bip_ros.core.filter import BipFilter  # noqa: E402

@@ -8,6 +8,8 @@
 - ``make_rig``: builds a ``node_harness.NodeRig`` (in-process nodes on one executor plus a test
   node) and destroys it after the test; ``NodeRig.spin`` / ``node_harness.spin`` are the
   spin-until helper.
+- ``shared_data``: the path of a data set in the ``shared`` folder next to the checkout (not
+  part of the repository); a test that needs a missing one skips, and fails under ``CI=true``.
 - The terminal summary prints the fault-injection grand total over every module that used
   ``node_harness.FaultSummary``.
 
@@ -18,6 +20,7 @@ from __future__ import annotations
 import os
 import random
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -28,6 +31,33 @@ def pytest_configure(config):
                    '(deselect with -m "not graph")')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(10, 200)))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+
+#: data that is not part of the repository lives in ``shared`` next to the checkout
+SHARED = Path(__file__).resolve().parents[2] / 'shared'
+
+
+def in_ci() -> bool:
+    """True under continuous integration (``CI`` set to true/1/yes)."""
+    return os.environ.get('CI', '').strip().lower() in ('true', '1', 'yes')
+
+
+def require_shared(*parts: str, what: str) -> Path:
+    """``SHARED/parts...``; when it is missing the test skips, or fails under ``CI=true``
+    (a CI run must not pass by skipping what it was meant to check). ``what`` names the data."""
+    path = SHARED.joinpath(*parts)
+    if path.exists():
+        return path
+    msg = f'needs {what} (not in the repository): {path} is missing'
+    if in_ci():
+        pytest.fail(f'{msg} -- CI=true, so this is a failure, not a skip', pytrace=False)
+    pytest.skip(msg)
+
+
+@pytest.fixture
+def shared_data():
+    """``shared_data(*parts, what=...)`` -> the path, see :func:`require_shared`."""
+    return require_shared
 
 
 @pytest.fixture(scope='session')

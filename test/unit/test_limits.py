@@ -10,7 +10,8 @@ from bip_ros.control.limits import PressureLimiter, clamp_valve
 
 N = 27
 TOL = 1e-9
-MESSAGES = {'hypothesis': 0, 'seeded': 0}  # messages injected, reported by the last test
+MESSAGES = {'hypothesis': 0, 'seeded': 0}  # messages injected, printed when the module ends
+SEEDED_STEPS = 4000
 
 
 def make_limits(seed, n=N):
@@ -231,27 +232,36 @@ def test_property_seeded_stream_never_violates_limits(seed):
     lim = PressureLimiter(lo, hi, rate, safe)
     lim.reset(rng.uniform(lo, hi))
     prev = lim.output
-    for k in range(4000):
-        target = _seeded_target(rng, int(rng.integers(0, 7)), k, lo, hi)
+    kinds = set()
+    for k in range(SEEDED_STEPS):
+        kind = int(rng.integers(0, 7))
+        kinds.add(kind)
+        target = _seeded_target(rng, kind, k, lo, hi)
         dt = _seeded_dt(rng)
         out = lim.apply(target, dt)
         check_step(lim, lo, hi, rate, prev, out, dt)
         prev = out
         MESSAGES['seeded'] += 1
+    # this stream on its own: every kind of hostile target, and every guard of the limiter hit
+    assert kinds == set(range(7))
+    c = lim.counters
     assert lim.clamp_hits > 0 and lim.rate_hits > 0 and lim.nonfinite_hits > 0
+    assert c.dt_hits > 0 and c.shape_hits > 0, c
 
 
-def test_zz_message_count_report(capsys):
-    """Runs last in this file: the property tests above injected >= 10 000 messages."""
+@pytest.fixture(scope='module', autouse=True)
+def _message_count_report(request):
+    """Prints how many messages this module's property tests injected (no assertion: each
+    test checks its own stream, whatever ran before it)."""
+    yield
     total = MESSAGES['hypothesis'] + MESSAGES['seeded']
-    with capsys.disabled():
-        print(f"\n[limits property tests] messages injected: hypothesis={MESSAGES['hypothesis']} "
-              f"seeded={MESSAGES['seeded']} total={total}")
-    if MESSAGES['seeded']:          # skipped when the file is run with -k selecting other tests
-        assert total >= 10_000
-    # the property tests assert every step, so reaching here means 0 crashes, 0 violations
+    if not total:
+        return
     from node_harness import FaultSummary
     summary = FaultSummary()
     summary.add('limiter: hypothesis + seeded hostile streams', total)
-    with capsys.disabled():
+    capture = request.config.pluginmanager.getplugin('capturemanager')
+    with capture.global_and_fixture_disabled():
+        print(f"\n[limits property tests] messages injected: hypothesis={MESSAGES['hypothesis']} "
+              f"seeded={MESSAGES['seeded']} total={total}")
         summary.print_table('PressureLimiter property tests')

@@ -1,12 +1,11 @@
 """Real data that nobody on this project wrote: intprim's handwritten demonstrations.
 
 The 100 files ``trajectory*.csv`` are not part of the repository; they are read in place from
-``shared/datasets/intprim_handwritten`` next to the checkout, and the test skips when that
-folder is absent. x (column 0) is observed, y (column 1) controlled; train on a seeded 80,
+``shared/datasets/intprim_handwritten`` next to the checkout; the test skips when that
+folder is absent, and fails under ``CI=true`` (conftest ``shared_data``). x (column 0) is observed, y (column 1) controlled; train on a seeded 80,
 evaluate on the other 20.
 """
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,19 +13,14 @@ import pytest
 from bip_ros.core.evaluation import aggregate, evaluate_sequence
 from bip_ros.core.model import BipModel
 
-DATA = Path(__file__).resolve().parents[3] / 'shared' / 'datasets' / 'intprim_handwritten'
-
-
-def load_all():
-    files = sorted(DATA.glob('trajectory*.csv'), key=lambda p: int(re.findall(r'\d+', p.name)[0]))
+def load_all(data):
+    files = sorted(data.glob('trajectory*.csv'), key=lambda p: int(re.findall(r'\d+', p.name)[0]))
     return [np.loadtxt(f, delimiter=',') for f in files]
 
 
-@pytest.mark.skipif(not DATA.is_dir(),
-                    reason='needs the intprim handwritten data set (not in the repository): '
-                           f'{DATA} is absent')
-def test_handwritten_split_80_20_beats_the_prior_mean():
-    demos = load_all()
+def test_handwritten_split_80_20_beats_the_prior_mean(shared_data):
+    demos = load_all(shared_data('datasets', 'intprim_handwritten',
+                                 what='the intprim handwritten data set'))
     assert len(demos) == 100
     perm = np.random.default_rng(0).permutation(len(demos))
     train, test = [demos[i] for i in perm[:80]], [demos[i] for i in perm[80:]]
