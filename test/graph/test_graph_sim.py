@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 import pytest
 
-from bip_ros.graph.analysis import summarize
+from bip_ros.graph.analysis import active_spans, predicted_at, summarize
 from bip_ros.graph.handshake import RunOptions, start_graph
 from bip_ros.params import MuscleSet
 
@@ -26,6 +26,9 @@ pytestmark = pytest.mark.graph
 
 #: measured vs predicted trajectory during an interaction: RMSE over muscles and time
 PREDICTION_RMSE_TOL_PA = 30_000.0
+#: ... and relative to a robot that stays at rest, on the same samples of the same run (an
+#: absolute bound alone admits a driver that does not follow: at rest scores 18-28 kPa)
+PREDICTION_VS_REST = 0.25
 REST_TOL_PA = 15_000.0
 #: bip_node is killed once a muscle is this far from rest (or the phase is past 0.5)
 KILL_DEV_PA = 20_000.0
@@ -58,6 +61,22 @@ def _near_peak(mon, rest, since):
     return (bool(phase) and phase[-1] > 0.5) or (len(dev) == 5 and min(dev) > KILL_DEV_PA)
 
 
+def _rest_rmse(mon, rest, t1):
+    """RMSE against the predicted trajectory of a robot that stays at ``rest``, on the samples
+    ``summarize(mon, t0, t1)`` scores the measured pressures on (/pam/state stamps in the active
+    spans, from 1 s after each start, where a prediction exists)."""
+    with mon.lock:
+        st_t = np.asarray(mon.state.t)
+        pred = predicted_at(mon, st_t)
+        spans = active_spans(mon, t1)
+    sel = np.all(np.isfinite(pred), axis=1)
+    in_active = np.zeros(len(st_t), bool)
+    for a, b in spans:
+        in_active |= (st_t >= a + 1.0) & (st_t <= b)
+    sel &= in_active
+    return float(np.sqrt(np.mean((pred[sel] - rest) ** 2))) if sel.any() else float('nan')
+
+
 def test_graph_with_sim_partner(tmp_path):
     rest = MuscleSet.load().rest_pa
     rec_dir = tmp_path / 'recordings'
@@ -72,12 +91,16 @@ def test_graph_with_sim_partner(tmp_path):
         # --- interaction 1: trajectories, prediction followed
         assert _wait_active(mon, True, 15), 'no interaction started'
         time.sleep(5.0)
-        s = summarize(mon, t0, time.time())
+        t1 = time.time()
+        s = summarize(mon, t0, t1)
+        at_rest = _rest_rmse(mon, rest, t1)
         print('\ninteraction 1:', {k: round(v, 3) if isinstance(v, float) else v
-                                   for k, v in s.items()})
+                                   for k, v in s.items()}, f'robot at rest: {at_rest:.0f} Pa')
         assert s['n_trajectories'] >= 5
         assert 2.0 <= s['rate_trajectory_hz'] <= 4.0
         assert s['prediction_rmse_pa'] < PREDICTION_RMSE_TOL_PA
+        assert s['prediction_rmse_pa'] < PREDICTION_VS_REST * at_rest, (s['prediction_rmse_pa'],
+                                                                         at_rest)
         ok, msg = mon.call('/recorder/stop')
         assert ok, msg
         bag1 = rec_dir / 'demo_001'

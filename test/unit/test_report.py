@@ -9,7 +9,7 @@ from bip_ros.core.model import BipModel
 from bip_ros.experiment.claims import CLAIMS
 from bip_ros.experiment.interactions import recording_array
 from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig
-from bip_ros.sim.partner import Partner
+from bip_ros.sim.partner import Partner, PartnerConfig
 from bip_ros.sim.protocol import Simulator, bip_test_partners, run_interaction, training_set
 
 FIGURES = ('ttc.png', 'phase_periods.png', 'phase_distributions.png',
@@ -72,10 +72,32 @@ def test_claims_table_has_one_row_per_claim(quick_report):
     assert all(c['verdict'] in ('holds', 'does not hold', 'not testable') for c in claims)
     assert all(c['evidence'] for c in claims)
     md = (out / 'report.md').read_text()
-    section = md.split("## 6. The paper's claims")[1].split('## Notes')[0]
+    section = md.split("## 6. The paper's claims")[1].split('### 6a.')[0]
     rows = [line for line in section.splitlines() if line.startswith('| ') and
             line.split('|')[1].strip().isdigit()]
     assert len(rows) == len(CLAIMS)
+
+
+def test_report_marks_what_the_simulation_builds_in_and_runs_the_fair_comparison(quick_report):
+    _, out = quick_report
+    summary = json.loads((out / 'report.json').read_text())
+    marks = {c['key']: c['by_construction'] for c in summary['claims']}
+    assert {k for k, v in marks.items() if v} == {'ttc_new', 'ttc_all', 'ttc_variance',
+                                                  'moves_earlier', 'correlations', 'histogram'}
+    fair = summary['fair_comparison']
+    assert fair['n_static_interactions'] == 8 and 'leading partners' in fair['design']
+    assert [c['key'] for c in fair['claims']] == ['ttc_new', 'ttc_all', 'ttc_variance',
+                                                  'moves_earlier']
+    by_key = {c['key']: c for c in summary['claims']}
+    for c in fair['claims']:
+        assert c['verdict_paper_protocol'] == by_key[c['key']]['verdict'] and c['by_construction']
+    # the leading static partners are BIP's own: the hands, so the hand-speed peaks, coincide
+    earlier = fair['claims'][3]
+    assert earlier['numbers']['peak_bip_s'] == earlier['numbers']['peak_static_s']
+    assert earlier['verdict'] == 'does not hold'
+    md = (out / 'report.md').read_text()
+    assert '### 6a. Without the built-in lead (fair comparison)' in md
+    assert md.count('| yes: ') >= 2 and 'built in by the simulation |' in md
 
 
 def test_graph_limit_without_graph_is_a_clear_error(tmp_path, capsys):
@@ -126,6 +148,15 @@ def test_policy_phase_ends_near_one_with_a_normal_partner(sim, model):
     lo, hi = sim.muscles.min_pa, sim.muscles.max_pa
     assert np.all(rec.reference >= lo) and np.all(rec.reference <= hi)
     assert np.abs(rec.reference[-1] - sim.muscles.rest_pa).max() > 20e3   # it did engage
+    # it followed: at the end the robot hand is where the partner's hand aims (robot hand +
+    # contact offset), far nearer than a robot at rest or one that ran the prior mean
+    # (measured: 0.03 and 0.09 of their distances)
+    offset = np.asarray(PartnerConfig.load().contact_offset_xyz)
+    human = np.nanmean(rec.hand[-15:], axis=0)
+    miss = {k: float(np.linalg.norm(sim.robot.hand_position(p) + offset - human)) for k, p in
+            (('bip', rec.state[-1]), ('rest', np.asarray(sim.muscles.rest_pa)),
+             ('prior', model.mean_trajectory(300)[-1, 3:]))}
+    assert miss['bip'] < 0.25 * miss['rest'] and miss['bip'] < 0.5 * miss['prior'], miss
     step = h.steps[5]
     assert step.controlled.shape == (step.times.shape[0], sim.muscles.n)
     assert np.all(np.diff(step.times) > 0)
