@@ -27,8 +27,9 @@ pytestmark = pytest.mark.graph
 #: measured vs predicted trajectory during an interaction: RMSE over muscles and time
 PREDICTION_RMSE_TOL_PA = 30_000.0
 #: ... and relative to a robot that stays at rest, on the same samples of the same run (an
-#: absolute bound alone admits a driver that does not follow: at rest scores 18-28 kPa)
-PREDICTION_VS_REST = 0.25
+#: absolute bound alone admits a driver that does not follow: at rest scores 17-28 kPa);
+#: measured 0.09-0.23 of it on this 2-core VM, a robot that does not follow scores 1
+PREDICTION_VS_REST = 0.4
 REST_TOL_PA = 15_000.0
 #: bip_node is killed once a muscle is this far from rest (or the phase is past 0.5)
 KILL_DEV_PA = 20_000.0
