@@ -13,7 +13,8 @@ from bip_ros.experiment.settings import RATE_HZ, SPEEDS, STATIC_SPEED, ProtocolS
 from bip_ros.experiment.statistics import ttc
 
 __all__ = ['Experiment', 'BipRun', 'run_experiment', 'training_demos', 'train_model', 'run_static',
-           'run_static_leading', 'static_interactions', 'bip_scenarios', 'run_bip_core', 'run_bip_through_graph', 'collect_interactions']
+           'run_static_leading', 'static_interactions', 'bip_scenarios', 'run_bip_core',
+           'run_bip_through_graph', 'collect_interactions']
 
 
 @dataclass

@@ -2,13 +2,12 @@
 
 The 100 files ``trajectory*.csv`` are not part of the repository; they are read in place from
 ``shared/datasets/intprim_handwritten`` next to the checkout; the test skips when that
-folder is absent, and fails under ``CI=true`` (conftest ``shared_data``). x (column 0) is observed, y (column 1) controlled; train on a seeded 80,
-evaluate on the other 20.
+folder is absent, and fails under ``CI=true`` (conftest ``shared_data``). x (column 0) is
+observed, y (column 1) controlled; train on a seeded 80, evaluate on the other 20.
 """
 import re
 
 import numpy as np
-import pytest
 
 from bip_ros.core.evaluation import aggregate, evaluate_sequence
 from bip_ros.core.model import BipModel
