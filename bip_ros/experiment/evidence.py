@@ -77,7 +77,7 @@ def _pause(c: ClaimResult) -> str:
 
 def _ttc_below(c: ClaimResult) -> str:
     n, lab = c.numbers, c.labels
-    means = {k[5:]: v for k, v in n.items() if k.startswith('mean.')}
+    means = {k[5:]: v for k, v in n.items() if k.startswith('mean.') and np.isfinite(v)}
     p, sig = n.get('p_normal_vs_best_static', float('nan')), n['significance']
     ev = (f'{lab["column"]}: BIP means ' + ', '.join(
         f'{r[5:-1]} {fmt(m, 3)}' for r, m in means.items() if r.startswith('BIP'))
