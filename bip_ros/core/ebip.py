@@ -1,0 +1,371 @@
+"""Ensemble BIP (eBIP): the ensemble Kalman filter form of BIP (Campbell, Stepputtis & Ben Amor,
+RSS 2019), with the public interface of :class:`bip_ros.core.filter.BipFilter`.
+
+The state ``s = [phase, phase velocity, w]`` is represented by ``E`` members (rows of one
+``(E, 2 + n_weights)`` matrix, columns ``[phase, velocity, observed weights, controlled
+weights]``):
+
+* **initial members**: the weights are drawn from the demonstrations -- resampled rows of
+  ``demo_weights`` when given (plus ``EnsembleConfig.jitter`` x the prior std of regularising
+  noise), else drawn from the model's prior ``N(mean_w, cov_w)``, the demonstrations' fitted
+  distribution (a model file does not carry the raw weights); the draws are re-centred so the
+  ensemble mean is the prior mean exactly. Phase and phase velocity are prior samples.
+* **propagation**: every member follows the constant-velocity phase model (paper Eqs. 3-4)
+  with its own draw of the discrete white-noise-acceleration process noise.
+* **update**: no Jacobian. The ensemble's predicted observations ``h(s_i)`` give the
+  cross-covariance ``P_xy`` and ``S = P_yy + R``; the mean moves by ``K (z - mean h)`` with
+  ``K = P_xy S^-1``. The deviations are transformed deterministically (``form='sqrt'``,
+  the default): the symmetric ensemble-transform square root ``A <- (I + Y'Y)^-1/2 A`` with
+  ``Y = R^-1/2 Y_dev' / sqrt(E - 1)`` (ETKF, Hunt et al. 2007), computed through the thin SVD
+  of the ``D_o x E`` matrix ``Y`` (rank <= D_o), so it costs ``O(E D_o n)`` like the mean
+  update. It gives the Kalman posterior covariance exactly for a linear observation model,
+  keeps the ensemble mean, and -- unlike perturbed observations (``form='perturbed'``,
+  Burgers et al. 1998, kept for comparison) -- adds no sampling noise per update, which
+  matters with a small ensemble fed 30 observations a second.
+
+Phases are clipped to [0, 1] and phase velocities to ``>= min_phase_velocity`` per member
+after every step (the EKF clips its mean the same way). Everything random comes from one
+``numpy.random.Generator`` seeded with ``EnsembleConfig.seed`` at every :meth:`reset`, so a
+replay is deterministic under a seed.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg.blas import dgemm
+
+from .filter import Rollout, _basis_groups, process_noise
+from .model import BipModel
+
+__all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
+
+#: the shipped ensemble size: <= 1 ms per update + roll-out at the paper's size
+#: (bench/filter_speed.py) with a sampling error of the posterior well below the prior spread
+DEFAULT_ENSEMBLE_SIZE = 256
+FORMS = ('sqrt', 'perturbed')
+
+
+@dataclass
+class EnsembleConfig:
+    """Run-time knobs of the ensemble filter; the first five mean what they mean in
+    :class:`bip_ros.core.filter.FilterConfig`."""
+
+    phase_accel_noise: float = 1e-3      # white-noise phase acceleration spectral density (1/s^3)
+    measurement_noise_scale: float = 1.0  # multiplies the model's per-DoF noise variances
+    initial_phase: float = 0.0
+    max_rollout_samples: int = 2000       # cap of a rollout by time step when phase velocity ~ 0
+    min_phase_velocity: float = 0.0       # every member's phase velocity is kept >= this (1/s)
+    ensemble_size: int = DEFAULT_ENSEMBLE_SIZE
+    seed: int = 0
+    form: str = 'sqrt'                    # 'sqrt' (ETKF transform) or 'perturbed' observations
+    jitter: float = 0.0                   # regularising weight noise (x prior std) on demo draws
+
+    def validate(self) -> None:
+        for name in ('phase_accel_noise', 'measurement_noise_scale', 'min_phase_velocity',
+                     'jitter'):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f'ensemble config {name} must be a finite number >= 0, got {v}')
+        if self.measurement_noise_scale <= 0:
+            raise ValueError('ensemble config measurement_noise_scale must be > 0')
+        if not 0.0 <= self.initial_phase <= 1.0:
+            raise ValueError(f'ensemble config initial_phase must lie in [0, 1], got '
+                             f'{self.initial_phase}')
+        if int(self.max_rollout_samples) < 2:
+            raise ValueError('ensemble config max_rollout_samples must be >= 2')
+        if int(self.ensemble_size) < 2:
+            raise ValueError(f'ensemble_size must be >= 2, got {self.ensemble_size}')
+        if self.form not in FORMS:
+            raise ValueError(f'ensemble form must be one of {", ".join(FORMS)}, got {self.form!r}')
+
+
+class EnsembleBipFilter:
+    """eBIP; the same calls as ``BipFilter``: :meth:`assimilate`, :meth:`rollout`, ..."""
+
+    def __init__(self, model: BipModel, config: EnsembleConfig | None = None,
+                 demo_weights: np.ndarray | None = None) -> None:
+        self.model = model
+        self.config = config or EnsembleConfig()
+        self.config.validate()
+        m = model
+        self._E = int(self.config.ensemble_size)
+        self._obs, self._ctl = m.observed_idx, m.controlled_idx
+        self._obs_w, self._ctl_w = m.weight_index(self._obs), m.weight_index(self._ctl)
+        self._n_a = 2 + self._obs_w.size
+        self._order = np.concatenate([self._obs_w, self._ctl_w])   # member column -> model weight
+        self._obs_groups = _basis_groups(m, self._obs)
+        self._ctl_groups = _basis_groups(m, self._ctl)
+        self._z_off = m.offset[self._obs].copy()
+        self._z_inv_scale = 1.0 / m.scale[self._obs]
+        self._R_diag = m.noise_var[self._obs] * self.config.measurement_noise_scale
+        self._R_isqrt = 1.0 / np.sqrt(self._R_diag)
+        if demo_weights is not None:
+            demo_weights = np.asarray(demo_weights, dtype=float)
+            if demo_weights.ndim != 2 or demo_weights.shape[1] != m.n_weights:
+                raise ValueError(f'demo_weights must be (N, {m.n_weights}), got '
+                                 f'{demo_weights.shape}')
+        self._demo_w = demo_weights
+        self._q_dt, self._q_chol = None, None
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    # The members are kept as their mean ``_mu (n,)`` and deviations ``_A (E, n)`` (rows sum
+    # to zero), so a step touches the big matrix only through BLAS calls: one (D_o + 1) x E
+    # by E x n product and one in-place rank-D_o update per observation.
+    def reset(self, phase_velocity: float | None = None) -> None:
+        """Back to the prior (a new interaction): the same members for the same seed."""
+        m, cfg, E = self.model, self.config, self._E
+        self._rng = np.random.default_rng(int(cfg.seed))
+        rng = self._rng
+        W = self._draw_weights(rng)                            # (E, n_weights), model order
+        X = np.empty((E, 2 + m.n_weights))
+        pv = m.phase_velocity_mean if phase_velocity is None else float(phase_velocity)
+        X[:, 0] = cfg.initial_phase + math.sqrt(m.phase_var) * rng.standard_normal(E)
+        X[:, 1] = pv + math.sqrt(m.phase_velocity_var) * rng.standard_normal(E)
+        X[:, 2:] = W[:, self._order]
+        self._mu = X.mean(axis=0)
+        X -= self._mu
+        self._A = X
+        self._clip()
+        self.n_updates = 0
+        self.time = 0.0
+
+    def _draw_weights(self, rng: np.random.Generator) -> np.ndarray:
+        m, E = self.model, self._E
+        if self._demo_w is not None:
+            rows = self._demo_w[rng.integers(0, self._demo_w.shape[0], size=E)]
+            if self.config.jitter > 0:
+                std = np.sqrt(np.diag(m.cov_w))
+                rows = rows + self.config.jitter * std * rng.standard_normal(rows.shape)
+            return rows
+        L = np.linalg.cholesky(m.cov_w)
+        W = rng.standard_normal((E, m.n_weights)) @ L.T
+        W -= W.mean(axis=0)                     # re-centred: the ensemble mean is the prior mean
+        return W + m.mean_w
+
+    @property
+    def ensemble_size(self) -> int:
+        return self._E
+
+    @property
+    def members(self) -> np.ndarray:
+        """The members ``(E, 2 + n_weights)`` in model order (a copy)."""
+        out = np.empty_like(self._A)
+        out[:, :2] = self._A[:, :2] + self._mu[:2]
+        out[:, 2 + self._order] = self._A[:, 2:] + self._mu[2:]
+        return out
+
+    def set_members(self, members: np.ndarray) -> None:
+        """Replace the ensemble by ``members (E, 2 + n_weights)``, model order (tests, warm starts)."""
+        members = np.asarray(members, dtype=float)
+        if members.shape != self._A.shape:
+            raise ValueError(f'members must be {self._A.shape}, got {members.shape}')
+        X = np.empty_like(members)
+        X[:, :2] = members[:, :2]
+        X[:, 2:] = members[:, 2 + self._order]
+        self._mu = X.mean(axis=0)
+        self._A = X - self._mu
+        self._clip()
+
+    @property
+    def phase(self) -> float:
+        return float(self._mu[0])
+
+    @property
+    def phase_velocity(self) -> float:
+        return float(self._mu[1])
+
+    @property
+    def phase_std(self) -> float:
+        a = self._A[:, 0]
+        return math.sqrt(float(a @ a) / (self._E - 1))
+
+    @property
+    def phase_velocity_std(self) -> float:
+        a = self._A[:, 1]
+        return math.sqrt(float(a @ a) / (self._E - 1))
+
+    def mean(self) -> np.ndarray:
+        """Ensemble mean in model order ``[phase, phase velocity, w (DoF-major)]``."""
+        out = np.empty_like(self._mu)
+        out[:2] = self._mu[:2]
+        out[2 + self._order] = self._mu[2:]
+        return out
+
+    def covariance(self) -> np.ndarray:
+        """Ensemble covariance in model order (``(E - 1)`` normalised)."""
+        return np.cov(self.members, rowvar=False)
+
+    def fold(self) -> None:
+        """Nothing to fold (``BipFilter`` interface)."""
+
+    # ------------------------------------------------------------------ filtering
+    def predict(self, dt: float) -> None:
+        """Propagate every member by ``dt`` seconds (constant velocity + process noise)."""
+        if not (math.isfinite(dt) and dt >= 0):
+            raise ValueError(f'dt must be a finite number >= 0, got {dt}')
+        if dt == 0:
+            return
+        mu, A = self._mu, self._A
+        mu[0] += dt * mu[1]
+        A[:, 0] += dt * A[:, 1]
+        q = self.config.phase_accel_noise
+        if q > 0:
+            if dt != self._q_dt:
+                self._q_dt = dt
+                self._q_chol = np.linalg.cholesky(process_noise(dt, q))
+            noise = self._rng.standard_normal((self._E, 2)) @ self._q_chol.T
+            mean = noise.mean(axis=0)
+            mu[:2] += mean
+            A[:, :2] += noise - mean
+        self._clip()
+        self.time += dt
+
+    def _predicted_observations(self) -> np.ndarray:
+        """``h(s_i)`` of every member, scaled units ``(E, D_o)``."""
+        act = self._A[:, :self._n_a] + self._mu[:self._n_a]      # (E, 2 + observed weights)
+        h = np.empty((self._E, self._obs.size))
+        phases = act[:, 0]
+        w_obs = act[:, 2:]
+        for basis, rows, widx in self._obs_groups:
+            V = basis.values(phases)                              # (E, B)
+            h[:, rows] = np.einsum('eb,ekb->ek', V, w_obs[:, widx])
+        return h
+
+    def update(self, y_obs: np.ndarray) -> None:
+        """Ensemble update with the observed DoFs (data units, model's observed order)."""
+        y = np.asarray(y_obs, dtype=float).reshape(-1)
+        if y.shape[0] != self._z_off.shape[0]:
+            raise ValueError(f'expected {self._z_off.shape[0]} observed values, got {y.shape[0]}')
+        if not np.isfinite(y).all():
+            raise ValueError('observation contains NaN or inf')
+        z = (y - self._z_off) * self._z_inv_scale
+        A, E = self._A, self._E
+        h = self._predicted_observations()
+        h_mean = h.mean(axis=0)
+        Yd = h - h_mean                                           # (E, D_o)
+        S = Yd.T @ Yd / (E - 1) + np.diag(self._R_diag)
+        if self.config.form == 'perturbed':
+            eps = self._rng.standard_normal(Yd.shape) * np.sqrt(self._R_diag)
+            innov = (z + eps) - h                                 # each member's own innovation
+            KT = np.linalg.solve(S, Yd.T @ A) / (E - 1)           # K' = S^-1 P_yx, (D_o, n)
+            i_mean = innov.mean(axis=0)
+            self._mu += i_mean @ KT
+            dgemm(1.0, KT, innov - i_mean, beta=1.0, c=A.T, trans_a=1, trans_b=1,
+                  overwrite_c=1)                                  # A += (innov - mean) K'
+        else:
+            # (I + Y'Y)^-1/2 - I = Y' U f(L) U' Y with Y Y' = U L U' (D_o x D_o) and
+            # f(l) = ((1 + l)^-1/2 - 1) / l, bounded (-1/2 at l = 0): no SVD of Y needed.
+            YB = np.empty((Yd.shape[1] + 1, E))
+            YB[0] = Yd @ np.linalg.solve(S, z - h_mean) / (E - 1)  # K (z - mean h) = A' c
+            Yt = YB[1:]
+            np.multiply(Yd.T, self._R_isqrt[:, None] / math.sqrt(E - 1), out=Yt)  # (D_o, E)
+            lam, U = np.linalg.eigh(Yt @ Yt.T)
+            lam = np.maximum(lam, 0.0)
+            f = np.where(lam > 1e-12, (1.0 / np.sqrt(1.0 + lam) - 1.0) / np.maximum(lam, 1e-300),
+                         -0.5)
+            B = YB @ A                                            # one pass over A
+            self._mu += B[0]
+            B = (U * f) @ (U.T @ B[1:])
+            dgemm(1.0, B, Yt, beta=1.0, c=A.T, trans_a=1, overwrite_c=1)  # A += Y' B
+        self.n_updates += 1
+        if self.n_updates % 64 == 0:
+            A -= A.mean(axis=0)                                   # round-off: rows sum to 0
+        self._clip()
+
+    def assimilate(self, y_obs: np.ndarray, dt: float) -> None:
+        """Predict by ``dt`` seconds, then update with one observation."""
+        self.predict(dt)
+        self.update(y_obs)
+
+    def _clip(self) -> None:
+        """Every member's phase into [0, 1], phase velocity to >= min_phase_velocity."""
+        mu, A = self._mu, self._A
+        P = A[:, :2] + mu[:2]
+        lo = P.min(axis=0)
+        if lo[0] >= 0.0 and lo[1] >= self.config.min_phase_velocity and P[:, 0].max() <= 1.0:
+            return
+        np.clip(P[:, 0], 0.0, 1.0, out=P[:, 0])
+        np.maximum(P[:, 1], self.config.min_phase_velocity, out=P[:, 1])
+        mu[:2] = P.mean(axis=0)
+        A[:, :2] = P - mu[:2]
+
+    # ------------------------------------------------------------------ prediction
+    def rollout(self, n_samples: int | None = None, time_step: float | None = None,
+                lookahead_s: float = 0.0, with_std: bool = False) -> Rollout:
+        """Predicted trajectory of the ensemble mean from the current phase to 1.
+
+        Same arguments and phase/time grid as :meth:`BipFilter.rollout`; ``controlled_std``
+        is the ensemble spread of the controlled DoFs at each phase.
+        """
+        phi, vel = self.phase, self.phase_velocity
+        phases, times = _rollout_grid(phi, vel, n_samples, time_step, lookahead_s,
+                                      int(self.config.max_rollout_samples))
+        return self._evaluate(phases, times, with_std)
+
+    def state_at_phase(self) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted (controlled, observed) values at the current phase, data units."""
+        r = self._evaluate(np.array([self.phase]), np.zeros(1), False)
+        return r.controlled[0], r.observed[0]
+
+    def _evaluate(self, phases: np.ndarray, times: np.ndarray, with_std: bool) -> Rollout:
+        m, n_a = self.model, self._n_a
+        n = phases.shape[0]
+        mean_o, mean_c = self._mu[2:n_a], self._mu[n_a:]
+        ctl = np.empty((n, self._ctl.size))
+        obs = np.empty((n, self._obs.size))
+        std = np.empty((n, self._ctl.size)) if with_std else None
+        cache: dict = {}
+        for basis, cols, widx in self._ctl_groups:
+            Phi = cache.get(basis)
+            if Phi is None:
+                Phi = cache[basis] = basis.values(phases)
+            ctl[:, cols] = Phi @ mean_c[widx].T
+            if with_std:
+                D = self._A[:, n_a:][:, widx]                         # (E, k, B)
+                blocks = np.einsum('ekb,ekc->kbc', D, D) / (self._E - 1)
+                var = np.einsum('nb,kbc,nc->nk', Phi, blocks, Phi, optimize=True)
+                std[:, cols] = np.sqrt(np.maximum(var, 0.0))
+        for basis, cols, widx in self._obs_groups:
+            Phi = cache.get(basis)
+            if Phi is None:
+                Phi = cache[basis] = basis.values(phases)
+            obs[:, cols] = Phi @ mean_o[widx].T
+        ctl = m.offset[self._ctl] + m.scale[self._ctl] * ctl
+        obs = m.offset[self._obs] + m.scale[self._obs] * obs
+        if with_std:
+            std *= m.scale[self._ctl]
+        return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
+
+
+def _rollout_grid(phi: float, vel: float, n_samples: int | None, time_step: float | None,
+                  lookahead_s: float, cap: int) -> tuple[np.ndarray, np.ndarray]:
+    """Phases and times of a roll-out, by the convention of ``BipFilter.rollout``."""
+    start = min(max(phi + vel * max(lookahead_s, 0.0), 0.0), 1.0)
+    if (n_samples is None) == (time_step is None):
+        raise ValueError('give exactly one of n_samples or time_step')
+    if n_samples is not None:
+        n = int(n_samples)
+        if n < 1:
+            raise ValueError(f'n_samples must be >= 1, got {n_samples}')
+        if n > 1:
+            phases = np.arange(n) * ((1.0 - start) / (n - 1)) + start
+            phases[-1] = 1.0
+        else:
+            phases = np.array([start])
+        if vel > 0:
+            times = (phases - phi) * (1.0 / vel)
+        else:
+            times = np.full(n, np.inf)
+            times[phases == phi] = 0.0
+        return phases, times
+    if not (math.isfinite(time_step) and time_step > 0):
+        raise ValueError(f'time_step must be > 0, got {time_step}')
+    step = vel * time_step
+    n = cap if step <= 0 else min(cap, int(math.ceil((1.0 - start) / step - 1e-9)) + 1)
+    n = max(n, 1)
+    times = lookahead_s + time_step * np.arange(n)
+    phases = np.minimum(start + step * np.arange(n), 1.0)
+    return phases, times
