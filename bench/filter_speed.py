@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
 """Filter speed: one update + roll-out of all controlled DoFs, at the paper's size and scaled.
 
-Prints mean / p50 / p99 per call (ms) for the structured filter (and the dense reference EKF
-at the paper's size for comparison), a scaling table over state dimension and over the number
-of observed DoFs, and the time to train on 108 demonstrations.
+Prints mean / p50 / p99 per call (ms) for the structured filter, eBIP (the ensemble filter,
+at the shipped ensemble size and at the others of ``--ensemble-sizes``) and the dense
+reference EKF at the paper's size for comparison, a scaling table over state dimension and
+over the number of observed DoFs, and the time to train on 108 demonstrations.
 
-    python bench/filter_speed.py [--calls 600] [--threads 1]
+    python bench/filter_speed.py [--calls 600] [--threads 1] [--ensemble-sizes 64,128,256,512]
 
 Timings on shared VMs vary with CPU steal: compare the figures of one run as ratios.
 """
@@ -23,6 +24,8 @@ def main() -> None:
     ap.add_argument('--calls', type=int, default=600, help='timed calls per configuration')
     ap.add_argument('--threads', type=int, default=1, help='BLAS threads (one core: 1)')
     ap.add_argument('--no-dense', action='store_true', help='skip the dense reference')
+    ap.add_argument('--ensemble-sizes', default='64,128,256,512',
+                    help='eBIP ensemble sizes timed at the paper size (comma separated)')
     args = ap.parse_args()
     for var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
         os.environ[var] = str(args.threads)
@@ -30,7 +33,9 @@ def main() -> None:
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
+    from bip_ros.core.ebip import DEFAULT_ENSEMBLE_SIZE
     from bip_ros.core.filter import BipFilter
+    from bip_ros.core.filters import make_filter
     from bip_ros.core.model import BipModel
 
     rng = np.random.default_rng(0)
@@ -44,9 +49,9 @@ def main() -> None:
                        + 0.01 * rng.normal(size=(T, n_dof)))
         return out
 
-    def time_filter(model, data, calls):
+    def time_filter(model, data, calls, make=BipFilter):
         """Each call: assimilate one observation, then roll out over the remaining samples."""
-        f = BipFilter(model)
+        f = make(model)
         T = data.shape[0]
         obs = model.observed_idx
         ms = []
@@ -74,6 +79,11 @@ def main() -> None:
     print(f'\n## Paper size: 30 DoFs x 15 bases, 3 observed -> state {model.state_dim}')
     print(f'{"":<34} {"mean":>8} {"p50":>8} {"p99":>8}  (ms per update + roll-out of 27 DoFs)')
     row('structured filter', time_filter(model, train[0], args.calls))
+    sizes = sorted({int(v) for v in args.ensemble_sizes.split(',') if v} | {DEFAULT_ENSEMBLE_SIZE})
+    for size in sizes:
+        label = f'eBIP, {size} members' + (' (shipped)' if size == DEFAULT_ENSEMBLE_SIZE else '')
+        row(label, time_filter(model, train[0], args.calls,
+                               lambda m, e=size: make_filter(m, 'ebip', ensemble_size=e)))
     if not args.no_dense:
         from dense_ekf import DenseEkf
         from bip_ros.core.filter import FilterConfig

@@ -23,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument('--observed-columns', metavar='A:B',
                    help='observed DoFs of CSV inputs (default: the model\'s split)')
     p.add_argument('--controlled-topic', default='/pam/state')
+    p.add_argument('--filter', choices=('ekf', 'ebip'), default=None,
+                   help='filter to replay with (default: the one the model was trained for, '
+                        'else ekf)')
     p.add_argument('--quiet', action='store_true')
     p.set_defaults(func=cmd_evaluate)
 
@@ -54,6 +57,9 @@ def cmd_evaluate(args) -> int:
         observed = _default_columns(model)
     if args.rate_hz is not None and not (np.isfinite(args.rate_hz) and args.rate_hz > 0):
         raise CliError(f'--rate-hz must be positive, got {args.rate_hz}')
+    kind = args.filter or str(model.info.get('filter', 'ekf'))
+    if kind not in ('ekf', 'ebip'):
+        raise CliError(f'{args.model}: model info names an unknown filter {kind!r}')
     demos = load_inputs(args.inputs, observed, model.sample_rate_hz, args.controlled_topic)
     results = []
     for s in progress(demos, 'evaluating', not args.quiet):
@@ -62,9 +68,9 @@ def cmd_evaluate(args) -> int:
         if not np.array_equal(s.observed_idx, model.observed_idx):
             raise CliError(f'{s.source}: observed columns {s.observed_idx.tolist()} differ from '
                            f'the model\'s {model.observed_idx.tolist()}')
-        metrics, _ = evaluate_sequence(model, s.data, s.rate_hz, args.rate_hz)
+        metrics, _ = evaluate_sequence(model, s.data, s.rate_hz, args.rate_hz, kind=kind)
         results.append({'input': s.source, **metrics})
-    report = {'inputs': results, 'aggregate': aggregate(results)}
+    report = {'filter': kind, 'inputs': results, 'aggregate': aggregate(results)}
     Path(args.json).write_text(json.dumps(report, indent=2))
     if not args.quiet:
         _print_summary(report, len(results), args.json)

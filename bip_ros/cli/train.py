@@ -28,6 +28,9 @@ def add_parser(sub) -> None:
                    help='fixed covariance shrinkage in [0, 1] (default: Schäfer-Strimmer optimal)')
     p.add_argument('--noise-inflation', type=float, default=None,
                    help='multiply the fitted measurement noise variance (default 25)')
+    p.add_argument('--filter', choices=('ekf', 'ebip'), default='ekf',
+                   help='filter the model is meant for, recorded in the model info and used '
+                        'by `bip-ros evaluate` unless it is given --filter (default ekf)')
     p.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     p.set_defaults(func=cmd_train)
 
@@ -42,9 +45,10 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise CliError(f'{out.parent}: output directory does not exist')
+    model.info['filter'] = args.filter
     model.save(out)
     if not args.quiet:
         print(f'trained on {model.n_demos} demonstrations: {model.n_dof} DoFs '
               f'({len(model.observed_idx)} observed), state {model.state_dim}, '
-              f'shrinkage {model.shrinkage:.3f} -> {out}')
+              f'shrinkage {model.shrinkage:.3f}, filter {args.filter} -> {out}')
     return 0

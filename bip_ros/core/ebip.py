@@ -36,14 +36,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.blas import dgemm
 
+from bip_ros.params import node_spec
+
 from .filter import Rollout, _basis_groups, process_noise
 from .model import BipModel
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
-#: the shipped ensemble size: <= 1 ms per update + roll-out at the paper's size
-#: (bench/filter_speed.py) with a sampling error of the posterior well below the prior spread
-DEFAULT_ENSEMBLE_SIZE = 256
+#: the shipped ensemble size, bip_node's ``ensemble_size`` (``bip_ros.params.nodes.bip_node``):
+#: <= 1 ms per update + roll-out at the paper's size (bench/filter_speed.py)
+DEFAULT_ENSEMBLE_SIZE: int = node_spec('bip_node')['ensemble_size'].default
 FORMS = ('sqrt', 'perturbed')
 
 

@@ -10,14 +10,16 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import Union
 
+from bip_ros.params import node_spec
+
 from .ebip import EnsembleBipFilter, EnsembleConfig
 from .filter import BipFilter, FilterConfig
 from .model import BipModel
 
 __all__ = ['KINDS', 'AnyFilter', 'AnyConfig', 'filter_config', 'make_filter', 'filter_kind']
 
-#: the filter kinds, the first is the default
-KINDS = ('ekf', 'ebip')
+#: the filter kinds, the first is the default (bip_node's ``filter`` choices)
+KINDS: tuple[str, ...] = tuple(node_spec('bip_node')['filter'].choices)
 
 AnyFilter = Union[BipFilter, EnsembleBipFilter]
 AnyConfig = Union[FilterConfig, EnsembleConfig]

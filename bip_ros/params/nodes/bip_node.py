@@ -8,7 +8,10 @@ graph run the same filter.
 from bip_ros.params.nodes.muscles import MUSCLE_PARAMS
 from bip_ros.params.spec import NodeSpec, ParamSpec as P
 
-__all__ = ['SPEC']
+__all__ = ['SPEC', 'FILTERS']
+
+#: the filter kinds (``bip_ros.core.filters.KINDS`` reads them here), the first the default
+FILTERS = ('ekf', 'ebip')
 
 SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
     P('model_path', 'str', '', 'BIP model file (npz); empty: models/default_model.npz of the '
@@ -61,5 +64,11 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       'its noise inflation, so the run-time scale is 1)', '1/s^3', 0.0, 10.0),
     P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise", '',
       1e-6, 1e6),
+    P('filter', 'str', 'ekf', 'filter kind: ekf (structured EKF) or ebip (ensemble BIP, '
+      'bip_ros.core.ebip)', choices=FILTERS, read_only=True),
+    P('ensemble_size', 'int', 256, 'eBIP members (filter: ebip; 256 costs '
+      '< 1 ms per update + trajectory, bench/filter_speed.py)', '', 2, 100000, read_only=True),
+    P('seed', 'int', 0, 'eBIP random seed: the same seed replays identically (filter: ebip)',
+      '', 0, 2 ** 31 - 1, read_only=True),
 ), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
     lifecycle=True)

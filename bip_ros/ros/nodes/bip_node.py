@@ -85,19 +85,22 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state: State) -> TransitionCallbackReturn:
-        from bip_ros.core.filter import BipFilter, FilterConfig
+        from bip_ros.core.filters import make_filter
         from bip_ros.core.model import BipModel, ModelError
         path = Path(self.p['model_path']) if self.p['model_path'] else paths.default_model_path()
         try:
             model = BipModel.load(path)
             model.check_compatible(controlled_names=list(self.muscles.names))
-            cfg = FilterConfig(phase_accel_noise=float(self.p['phase_accel_noise']),
-                               measurement_noise_scale=float(self.p['measurement_noise_scale']),
-                               max_rollout_samples=int(self.p['max_trajectory_points']))
+            kind = str(self.p['filter'])
+            cfg = dict(phase_accel_noise=float(self.p['phase_accel_noise']),
+                       measurement_noise_scale=float(self.p['measurement_noise_scale']),
+                       max_rollout_samples=int(self.p['max_trajectory_points']))
+            if kind == 'ebip':
+                cfg.update(ensemble_size=int(self.p['ensemble_size']), seed=int(self.p['seed']))
             if len(model.observed_idx) != 3:
                 raise ModelError(f'model observes {len(model.observed_idx)} DoFs, expected the '
                                  'hand (3)')
-            filt = BipFilter(model, cfg)
+            filt = make_filter(model, kind, **cfg)
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
             line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             self.transition_error = line if line.startswith(str(path)) else f'{path}: {line}'
