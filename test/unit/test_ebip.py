@@ -220,3 +220,21 @@ def test_make_filter_kinds_configs_and_errors(synthetic):
         make_filter(model, 'ebip', ensemble_size=1)
     with pytest.raises(ValueError):
         make_filter(model, 'ebip', form='magic')
+
+
+def test_cli_train_records_the_filter_and_evaluate_uses_it(tmp_path):
+    import json
+
+    from bip_ros.cli import main
+    from bip_ros.core.synthetic import write_csv_set
+    write_csv_set(tmp_path / 'csv', n_train=12, n_test=2, seed=5)
+    model_path = tmp_path / 'model'
+    assert main(['train', str(tmp_path / 'csv' / 'train'), '--observed-columns', '0:2',
+                 '--n-basis', '6', '--filter', 'ebip', '--out', str(model_path), '--quiet']) == 0
+    assert BipModel.load(model_path).info['filter'] == 'ebip'
+    for extra, kind in (([], 'ebip'), (['--filter', 'ekf'], 'ekf')):
+        out = tmp_path / f'{kind}.json'
+        assert main(['evaluate', '--model', str(model_path), str(tmp_path / 'csv' / 'test'),
+                     '--json', str(out), '--quiet'] + extra) == 0
+        report = json.loads(out.read_text())
+        assert report['filter'] == kind and np.isfinite(report['aggregate']['rmse_50'])

@@ -91,3 +91,32 @@ def test_oracle_is_the_floor_of_the_ekf_on_average():
         orc.append(oracle_sequence(model, y))
     for key in ('rmse_25', 'rmse_50', 'rmse_75'):
         assert np.mean([o[key] for o in orc]) < np.mean([e[key] for e in ekf]), key
+
+
+# ---------------------------------------------------------------- the temporal sweep's scoring
+def test_sweep_scenarios_warp_time_as_documented():
+    from bip_ros.experiment.temporal import Scenario, SweepConfig, scenarios
+    assert Scenario('speed', 2.0).warp(3.0) == 6.0 and Scenario('speed', 0.5).duration_s == 20.0
+    before = Scenario('pause_before', 2.0)
+    assert [before.warp(t) for t in (0.5, 1.0, 2.5, 3.0, 5.0)] == [0.5, 1.0, 1.0, 1.0, 3.0]
+    assert before.pause_window() == (1.0, 3.0) and before.duration_s == 12.0
+    assert Scenario('pause_mid', 1.0).warp(3.0) == 2.5
+    assert Scenario('still', 0.0).pause_window() is None
+    names = [s.name for s in scenarios(SweepConfig.quick())]
+    assert names[0] == 'speed x0.5' and names[-1] == 'still' and len(names) == 8
+
+
+def test_score_replay_oracle_matches_oracle_sequence(synthetic):
+    from bip_ros.experiment.temporal import score_replay
+    model, y = synthetic
+    phase = true_phase_linear(y.shape[0])
+    got = score_replay(model, y, phase, 'oracle')
+    want = oracle_sequence(model, y)
+    for key in want:
+        assert got[key] == pytest.approx(want[key], rel=1e-12), key
+    assert got['phase_error_end'] == 0.0
+    for method in ('ekf', 'ebip', 'prior'):
+        out = score_replay(model, y, phase, method, pause=(0.5, 1.0),
+                           filter_options={'ensemble_size': 32} if method == 'ebip' else None)
+        assert all(np.isfinite(out[k]) for k in want), method
+        assert 0.0 <= out['phase_error_end'] <= 1.0
