@@ -3,6 +3,8 @@
 still partner (bip_ros.experiment.temporal). Prints the table, writes out/temporal/temporal.png.
 
     python bench/temporal.py [--quick] [--seed 0] [--people 2] [--out out/temporal]
+
+The full sweep is 16 cells x 24 recordings (about 4 CPU minutes); --quick is 8 cells x 6.
 """
 import argparse
 import sys

@@ -12,6 +12,8 @@ robot's recorded pressures stay the ground truth and the true phase is ``tau(t) 
   (demonstration time 2.5 s); the partner's tracking noise goes on;
 * ``still``: a partner who never moves, the robot at rest; the true phase stays 0.
 
+A pause of 0 s is the ``speed x1`` cell (the figure draws it at 0 on the pause axes).
+
 Each filter (``ekf``, ``ebip``) replays the observed hand one sample at a time. At the
 checkpoints 25/50/75/100 % it predicts what the robot would execute: the roll-out on the
 sample time grid (``rollout(time_step=1/rate)``, held at its end), compared with the
