@@ -53,9 +53,9 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
     P('max_rate_hz', 'float', 300.0, 'flood guard: hand messages per second accepted at most '
       '(10x the 30 Hz tracker)', 'Hz', 1.0, 10000.0),
     P('workspace_min_xyz', 'float[]', [-1.5, -1.5, -1.5], 'hand positions below this corner '
-      'are dropped', 'm', length=3),
+      'are dropped', 'm', -100.0, 100.0, length=3),
     P('workspace_max_xyz', 'float[]', [2.5, 1.5, 1.5], 'hand positions above this corner are '
-      'dropped', 'm', length=3),
+      'dropped', 'm', -100.0, 100.0, length=3),
     P('frame_id', 'str', 'base_link', 'expected hand frame (empty frame ids are accepted)',
       dynamic=True),
     P('phase_accel_noise', 'float', -1.0, 'filter phase-acceleration noise; negative: the '

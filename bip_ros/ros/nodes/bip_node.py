@@ -31,6 +31,7 @@ import numpy as np
 from geometry_msgs.msg import PointStamped
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.publisher import Publisher
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -45,8 +46,19 @@ from bip_ros.ros.diagnostics import Diagnostics, RateMeter, inputs_status
 from bip_ros.ros.inputs import DropLog, InputSet, bool_data
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import run
+from bip_ros.ros.transitions import guard_transitions
 
 PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
+
+
+def check_workspace(values: dict) -> str | None:
+    """The workspace box must be non-empty: min < max on every axis (a cross check at start-up
+    and on every change; each list's length and range is checked by the spec)."""
+    lo, hi = values['workspace_min_xyz'], values['workspace_max_xyz']
+    if len(lo) == len(hi) and all(a < b for a, b in zip(lo, hi)):
+        return None
+    return (f"parameters 'workspace_min_xyz' < 'workspace_max_xyz' required on every axis "
+            f'(got {list(lo)} and {list(hi)})')
 
 
 def phase_message(values) -> Float64MultiArray:
@@ -59,8 +71,9 @@ def phase_message(values) -> Float64MultiArray:
 class BipNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('bip_node', **kwargs)
-        self.p = p = declare_params(self, SPEC, self._apply_params)
+        self.p = p = declare_params(self, SPEC, self._apply_params, check=check_workspace)
         self.muscles = muscle_set(p)
+        guard_transitions(self)         # an invalid transition is refused, not fatal
         self.model = None
         self.filter = None
         self.transition_error = ''      # why the last transition failed (logged; runtime reads it)
@@ -159,6 +172,7 @@ class BipNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self._clear_active()
         self._destroy_entities()
         return TransitionCallbackReturn.SUCCESS
 
@@ -338,14 +352,23 @@ class BipNode(LifecycleNode):
             'trajectory_ms_p50': float(np.percentile(b, 50)),
             'trajectory_ms_p99': float(np.percentile(b, 99))}
 
+    def _clear_active(self) -> None:
+        """Publish ``/bip/active`` False (latched) before the publisher goes, so no subscriber
+        is left believing an interaction runs."""
+        if getattr(self, 'pub_traj', None) is None or not self.context.ok():
+            return
+        try:
+            # past the lifecycle publisher's enable check: also from inactive (never True
+            # there, but a late subscriber then still reads False)
+            Publisher.publish(self.pub_active, Bool(data=False))
+            self._active_published = False
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
+
     def close(self) -> None:
         """Called by run() at exit."""
         if getattr(self, 'pub_traj', None) is not None:
-            if self.context.ok():
-                try:
-                    self._publish_active(False)
-                except Exception:  # noqa: BLE001 - shutting down anyway
-                    pass
+            self._clear_active()
             self._destroy_entities()
 
 
