@@ -2,7 +2,8 @@
 
 Starts ``sim_plant``, ``pam_driver``, ``smoother``, ``bip_node`` and ``sim_partner`` (or
 ``replayer`` with ``--replay BAG``) as separate processes (``python -m bip_ros.ros.nodes.X``) with
-the package's params files, on a private ``ROS_DOMAIN_ID`` (random unless given) with
+the package's params files, on ``--domain-id``, else the user's ``ROS_DOMAIN_ID`` when set, else
+a random private one (:func:`~bip_ros.graph.processes.resolve_domain_id`), with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, all in one process group
 (:mod:`bip_ros.graph.processes`). A monitor node in this process records the topics
 (:mod:`bip_ros.graph.monitor`); after ``--duration`` s the graph is stopped (SIGINT, wait, then
@@ -25,7 +26,7 @@ from bip_ros.graph.analysis import summarize
 from bip_ros.graph.errors import GraphError
 from bip_ros.graph.monitor import Monitor
 from bip_ros.graph.plots import plot_from_summary_monitor
-from bip_ros.graph.processes import Graph
+from bip_ros.graph.processes import Graph, resolve_domain_id
 
 __all__ = ['RunOptions', 'start_graph', 'run_handshake']
 
@@ -128,8 +129,14 @@ def run_handshake(opts: RunOptions, out: Path) -> int:
         GraphError: the graph did not start.
     """
     out.mkdir(parents=True, exist_ok=True)
-    print(f'starting the graph on ROS_DOMAIN_ID={opts.domain_id or "(random)"} '
-          f'(logs in {out / "logs"}) ...', flush=True)
+    try:
+        domain, source = resolve_domain_id(opts.domain_id)
+    except ValueError as exc:
+        raise GraphError(str(exc)) from None
+    opts.domain_id = domain
+    shown = '(random)' if domain is None else f'{domain} (from {source})'
+    print(f'starting the graph on ROS_DOMAIN_ID={shown} (logs in {out / "logs"}) ...',
+          flush=True)
     try:
         g, mon = start_graph(opts)
     except RuntimeError as exc:

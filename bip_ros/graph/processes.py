@@ -22,7 +22,7 @@ from pathlib import Path
 from bip_ros import paths
 
 __all__ = ['GRAPH_NODES', 'EXTRA_PARAMS', 'params_files', 'node_command', 'Child', 'Graph',
-           'clean_shm']
+           'clean_shm', 'resolve_domain_id']
 
 GRAPH_NODES = ('sim_plant', 'pam_driver', 'smoother', 'bip_node')
 #: extra params files per node (before its own config/<node>.yaml)
@@ -88,6 +88,25 @@ class Child:
     cmd: list[str]
     proc: subprocess.Popen
     log: Path
+
+
+def resolve_domain_id(given: int | None, environ=None) -> tuple[int | None, str]:
+    """The domain a ``bip-ros handshake`` run uses, and where it came from: ``given``
+    (``--domain-id``), else the user's ``ROS_DOMAIN_ID`` when it is set (0..232), else None
+    (:class:`Graph` picks a random private one). Raises ValueError on an unusable
+    ``ROS_DOMAIN_ID``."""
+    if given is not None:
+        return int(given), '--domain-id'
+    raw = (os.environ if environ is None else environ).get('ROS_DOMAIN_ID', '').strip()
+    if not raw:
+        return None, 'random'
+    try:
+        value = int(raw)
+    except ValueError:
+        raise ValueError(f'ROS_DOMAIN_ID={raw!r} is not an integer') from None
+    if not 0 <= value <= 232:
+        raise ValueError(f'ROS_DOMAIN_ID={value} must lie in 0..232')
+    return value, 'ROS_DOMAIN_ID'
 
 
 class Graph:

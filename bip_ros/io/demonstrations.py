@@ -12,10 +12,16 @@ import numpy as np
 
 from bip_ros.paths import natural_key
 
-__all__ = ['CSV_RATE_HZ', 'InputError', 'Demonstration', 'load_inputs', 'train_model',
-           'progress']
+__all__ = ['CSV_RATE_HZ', 'PRESSURE_MARGIN_PA', 'HAND_LIMIT_M', 'InputError', 'Demonstration',
+           'check_physical', 'load_inputs', 'train_model', 'progress']
 
 CSV_RATE_HZ = 30.0
+#: a recorded pressure may lie this far outside a muscle's [min, max] (sensor noise,
+#: overshoot; the driver's overpressure e-stop fires before max + this): beyond, it is not
+#: a pressure this muscle set can have
+PRESSURE_MARGIN_PA = 60000.0
+#: a hand coordinate beyond this (m) is not a human hand next to the robot
+HAND_LIMIT_M = 100.0
 
 
 class InputError(ValueError):
@@ -81,10 +87,42 @@ def _load_csv(path: Path, observed_columns: str | None) -> Demonstration:
                          [''] * data.shape[1], obs, CSV_RATE_HZ, {})
 
 
+def check_physical(data: np.ndarray, names: Sequence[str], source: str,
+                   controlled_topic: str, muscles=None,
+                   observed_topic: str = '/human/right_hand') -> None:
+    """Refuse (``InputError``, one line naming the bag, topic, DoF and value) a bag whose hand
+    (first 3 columns, m) or pressures (the rest, Pa) lie outside what the muscle set can
+    physically hold: non-finite, a hand coordinate beyond :data:`HAND_LIMIT_M`, a pressure
+    outside the muscle's [min, max] widened by :data:`PRESSURE_MARGIN_PA` (a muscle the set
+    does not name: the set's overall [min, max])."""
+    if muscles is None:
+        from bip_ros.params import MuscleSet
+        muscles = MuscleSet.load()
+    index = {n: i for i, n in enumerate(muscles.names)}
+    glo, ghi = float(np.min(muscles.min_pa)), float(np.max(muscles.max_pa))
+    for j, name in enumerate(names):
+        col = data[:, j]
+        if j < 3:
+            topic, unit, lo, hi = observed_topic, 'm', -HAND_LIMIT_M, HAND_LIMIT_M
+        else:
+            i = index.get(name)
+            lo, hi = (glo, ghi) if i is None else (float(muscles.min_pa[i]),
+                                                   float(muscles.max_pa[i]))
+            topic, unit = controlled_topic, 'Pa'
+            lo, hi = lo - PRESSURE_MARGIN_PA, hi + PRESSURE_MARGIN_PA
+        bad = np.flatnonzero(~np.isfinite(col) | (col < lo) | (col > hi))
+        if bad.size:
+            k = int(bad[np.argmax(np.abs(np.nan_to_num(col[bad], nan=np.inf)))])
+            raise InputError(f'{source}: topic {topic}: {name} = {col[k]:.6g} {unit} at sample '
+                             f'{k} is outside the physical range [{lo:.6g}, {hi:.6g}] {unit} '
+                             f'({bad.size} samples)')
+
+
 def _load_bag(path: Path, rate_hz: float, controlled_topic: str) -> Demonstration:
     from bip_ros.io.bags import load_demonstration
     data, names, info = load_demonstration(path, rate_hz=rate_hz,
                                            controlled_topic=controlled_topic)
+    check_physical(data, names, str(path), controlled_topic)
     units = ['m'] * 3 + ['Pa'] * (len(names) - 3)
     return Demonstration(str(path), data, list(names), units, np.arange(3), rate_hz, dict(info))
 

@@ -70,6 +70,61 @@ def bring_up(node: Node) -> bool:
     return True
 
 
+def params_files(args: Iterable[str]) -> list[str]:
+    """The ``--params-file`` arguments of a node's command line (in every ``--ros-args``
+    section), in order."""
+    files, in_ros, want = [], False, False
+    for arg in args:
+        if want:
+            files.append(arg)
+            want = False
+        elif arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif in_ros and arg == '--params-file':
+            want = True
+    return files
+
+
+def check_params_files(args: Iterable[str]) -> str | None:
+    """None when every ``--params-file`` in ``args`` passes
+    :func:`bip_ros.params.files.check_file` (undeclared keys, unknown node names, wrong
+    types, values out of range), else the one line saying what is wrong. A file that cannot
+    be read or parsed is left to rcl, which says so itself."""
+    from bip_ros.params import ConfigError
+    from bip_ros.params.files import check_file
+    from bip_ros.params.loader import read_param_file
+
+    for path in params_files(args):
+        try:
+            read_param_file(path)
+        except ConfigError:
+            continue
+        try:
+            check_file(path)
+        except ConfigError as exc:
+            return str(exc).splitlines()[0]
+    return None
+
+
+def _preflight(args: list[str]) -> str | None:
+    """What must stop a node before rcl starts: a bad params file, or security requested
+    (and enforced) on a middleware without the security plugins. Prints a warning when
+    security is requested but not enforced and cannot be provided."""
+    from bip_ros.ros.security import enforced, security_problem
+
+    line = check_params_files(args)
+    if line:
+        return line
+    problem = security_problem()
+    if problem and enforced(os.environ):
+        return problem
+    if problem:
+        print(f'[WARN] {problem}', file=sys.stderr)
+    return None
+
+
 def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int:
     """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
 
@@ -79,11 +134,18 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
     the node is destroyed and rclpy shut down. A lifecycle node with ``autostart`` is brought
     to active (:func:`bring_up`) before spinning. A command line that rcl refuses (an
     unparseable ``--params-file``), a :class:`StartupError` and a failed start-up transition
-    give one line and exit 2.
+    give one line and exit 2, as do a params file that ``check_file`` refuses (every
+    ``--params-file``, not only the first) and ``ROS_SECURITY_ENABLE=true`` with
+    ``ROS_SECURITY_STRATEGY=Enforce`` on a Fast DDS without security plugins.
     """
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.signals import SignalHandlerOptions
 
+    args = list(sys.argv if args is None else args)
+    line = _preflight(args)
+    if line:
+        print(f'[ERROR] {line}', file=sys.stderr)
+        return 2
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
