@@ -192,7 +192,10 @@ def test_stale_reference_ramps_to_safe_within_the_bound(rig):
     assert rig.violations() == 0
 
 
-def test_estop_latches_and_reset_is_refused_while_the_reference_is_stale(rig):
+def test_estop_latches_and_reset_is_refused_while_the_reference_is_stale(rig, tmp_path,
+                                                                         monkeypatch):
+    from bip_ros.control.operator import write_token
+    monkeypatch.setenv('XDG_RUNTIME_DIR', str(tmp_path))     # the operator token's home
     m, d = rig.m, rig.driver
     estop = rig.node.create_client(Trigger, '/pam_driver/estop')
     reset = rig.node.create_client(Trigger, '/pam_driver/reset_estop')
@@ -201,12 +204,14 @@ def test_estop_latches_and_reset_is_refused_while_the_reference_is_stale(rig):
     rig.publish_refs(m.rest_pa, 0.5)
     assert d.supervisor.state is SafetyState.ESTOP       # latched although all is fresh
     spin(rig.ex, 0.6)                                    # reference now stale
+    write_token(d.token_path())                          # the operator asks (docs/SAFETY.md)
     res = call(rig.ex, reset, Trigger.Request())
     print(f'\nreset while stale: success={res.success} message={res.message!r}')
     assert not res.success and 'reference stale' in res.message
     assert d.supervisor.state is SafetyState.ESTOP
     for _ in range(5):              # a stall of the publishing thread may age the reference
         rig.publish_refs(m.rest_pa, 0.4)
+        write_token(d.token_path())
         res = call(rig.ex, reset, Trigger.Request())
         if res.success:
             break

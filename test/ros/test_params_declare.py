@@ -88,8 +88,12 @@ def test_descriptors_carry_description_unit_range_read_only_and_constraints(made
     assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (0, 65535)
 
 
-def test_run_time_changes_are_checked_once_and_dynamic_ones_applied(made):
+def test_run_time_changes_are_checked_once_and_dynamic_ones_applied(made, tmp_path,
+                                                                    monkeypatch):
+    from bip_ros.control.operator import write_token
+    monkeypatch.setenv('XDG_RUNTIME_DIR', str(tmp_path))
     n = made('pam_driver')
+    write_token(n.token_path())     # the driver's safety parameters are operator actions
     ok = n.set_parameters([Parameter('kp', value=2.0), Parameter('state_timeout_s', value=0.2)])
     assert all(r.successful for r in ok)
     assert float(n.pid.kp[0]) == 2.0 and n.supervisor.measured.timeout_s == 0.2

@@ -98,6 +98,10 @@ class ChunkedBagWriter:
                 if bio is not None:
                     bio.flush()
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set a ``custom_data`` entry (written into the metadata on :meth:`close`)."""
+        self._writer.set_custom_data(str(key), str(value))
+
     def close(self) -> None:
         self._writer.close()
 

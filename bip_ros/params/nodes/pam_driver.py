@@ -64,6 +64,10 @@ SPEC = NodeSpec('pam_driver', MUSCLE_PARAMS + (
       read_only=True),
     P('autostart', 'bool', True, 'configure and activate at start (plain ros2 run, the launch '
       'file)', read_only=True),
+    P('operator_token_path', 'str', '', "operator token file ('': "
+      '$XDG_RUNTIME_DIR/bip_ros/operator_token, else /tmp/bip_ros-<uid>/operator_token); '
+      'reset_estop and safety-parameter changes need a fresh one (bip-ros operator)',
+      read_only=True),
     P('configure_timeout_s', 'float', 10.0, 'configure waits this long for a valid pressure '
       'measurement (sim: the first /pam/sensor from sim_plant)', 's', 0.1, 600.0,
       read_only=True),

@@ -15,6 +15,12 @@ SPEC = NodeSpec('recorder', (
       read_only=True),
     P('chunk_size', 'int', 16384, 'MCAP chunk size; a kill loses at most one chunk', 'bytes',
       512, 64 * 1024 * 1024, read_only=True),
+    P('min_free_bytes', 'int', 64 * 1024 * 1024, 'a new bag starts only with this much free '
+      'space in out_dir (after a write error: until it is back)', 'bytes', 0, 2**62,
+      read_only=True),
+    P('gap_periods', 'float', 3.0, 'an inter-arrival time above this many typical periods of a '
+      'topic is a gap (counted in custom_data and diagnostics)', '', 1.5, 1000.0,
+      read_only=True),
     *(P(key, 'str', '', f'custom_data {key} of the next bag', dynamic=True)
       for key in CUSTOM_FIELDS),
 ), summary='one rosbag2 (MCAP) bag per demonstration')

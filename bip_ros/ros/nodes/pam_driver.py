@@ -54,6 +54,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from bip_ros.control.limits import PressureLimiter, clamp_valve
+from bip_ros.control.operator import check_token, remove_token, token_path
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.pid import PidController
 from bip_ros.control.validation import StampChecker, ValidationError, check_vector
@@ -61,14 +62,23 @@ from bip_ros.control.valve_io import ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetyState, SafetySupervisor
 from bip_ros.params import ConfigError
 from bip_ros.params.nodes.pam_driver import SPEC
+from bip_ros.ros.commander import SingleCommander
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, inputs_status
 from bip_ros.ros.inputs import DropLog, InputSet, joint_values
 from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.operator import guard_parameters
 from bip_ros.ros.runtime import StartupError, require, run
+from bip_ros.ros.transitions import guard_transitions
 from bip_ros.sim.loopback_io import LoopbackValveIO
 from bip_ros.sim.plant import PlantParams
+
+#: run-time changes of these are operator actions (an operator token, docs/SAFETY.md)
+SAFETY_PARAMS = ('kp', 'ki', 'kd', 'reference_timeout_s', 'state_timeout_s', 'ramp_time_s',
+                 'recover_hold_s')
+#: how often the publishers on /pam/reference are checked while active (s)
+COMMANDER_CHECK_PERIOD_S = 0.1
 
 
 def _load_valve_io(spec: str, names) -> ValveIO:
@@ -130,6 +140,12 @@ class PamDriver(LifecycleNode):
         self.diagnostics.add('control loop', self._diag_loop)
         self.diagnostics.add('safety', self._diag_safety)
         self.diagnostics.add('inputs', self._diag_inputs)
+        # one commander; operator-only reset and safety parameters; no fatal transitions
+        self.commander: SingleCommander | None = None
+        self.diagnostics.add('commander', self._diag_commander)
+        self.create_timer(COMMANDER_CHECK_PERIOD_S, self._check_commander)
+        guard_parameters(self, SAFETY_PARAMS, self.token_path)
+        guard_transitions(self)
 
     def _reset_shared_state(self) -> None:
         self._ref: np.ndarray | None = None
@@ -313,10 +329,12 @@ class PamDriver(LifecycleNode):
             deliver=self._take_reference, max_rate_hz=self.p['reference_max_rate_hz'], burst=5,
             flood_text='above reference_max_rate_hz')
         self._ros['reference_sub'] = self.reference_input.subscription
+        self.commander = SingleCommander(self, self.reference_input.subscription.topic_name)
         if not self.loop.running:
             self.loop.start()
 
     def _deactivate(self) -> None:
+        self.commander = None
         sub = self._ros.pop('reference_sub', None)
         if sub is not None:
             self.destroy_subscription(sub)
@@ -369,6 +387,9 @@ class PamDriver(LifecycleNode):
 
     # ------------------------------------------------------------------ inputs
     def _check_reference(self, msg: JointState) -> np.ndarray:
+        fault = self._check_commander()
+        if fault:
+            raise ValidationError('commander', fault)
         vals = joint_values(msg.name, msg.position, self.muscles, '/pam/reference',
                             lo=self.muscles.min_pa, hi=self.muscles.max_pa)
         self._ref_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
@@ -420,9 +441,40 @@ class PamDriver(LifecycleNode):
         response.message = 'e-stop latched; ramping to safe pressure'
         return response
 
+    def token_path(self):
+        """The operator token file (``operator_token_path``, control/operator.py)."""
+        return token_path(self.p['operator_token_path'])
+
+    def _check_commander(self) -> str | None:
+        """While active: more than one publisher on /pam/reference latches the e-stop (the
+        supervisor ramps to safe); returns the fault or None."""
+        commander = self.commander
+        if commander is None or self.supervisor is None:
+            return None
+        was = commander.fault
+        fault = commander.check()
+        if fault and not was:
+            with self._lock:
+                self._ref = None
+                self.supervisor.trigger_estop(f'second commander: {fault}')
+            self.get_logger().error(f'e-stop latched: {fault}')
+        return fault
+
     def _on_reset_estop(self, request, response):
-        with self._lock:
-            ok, text = self.supervisor.reset_estop(time.monotonic())
+        fault = self._check_commander()
+        token_ok, why = check_token(self.token_path())
+        if fault:
+            ok, text = False, f'reset refused: {fault}'
+        elif not token_ok:
+            ok, text = False, (f'reset refused: an operator action: run `bip-ros operator '
+                               f'reset-estop` on the robot PC ({why})')
+        else:
+            with self._lock:
+                ok, text = self.supervisor.reset_estop(time.monotonic())
+            if ok:
+                remove_token(self.token_path())     # one reset per token
+                if self.commander is not None:
+                    self.commander.faults_seen, self.commander.first_fault = 0, None
         if ok:
             self.get_logger().info(text)
         else:
@@ -523,6 +575,17 @@ class PamDriver(LifecycleNode):
 
     def _diag_inputs(self):
         return inputs_status(self.inputs)
+
+    def _diag_commander(self):
+        c = self.commander
+        if c is None:
+            return Diagnostics.STALE, f'not following /pam/reference ({self.lifecycle_state})', {}
+        vals = c.status()
+        if c.fault:
+            return Diagnostics.ERROR, c.fault, vals
+        if c.faults_seen:
+            return Diagnostics.WARN, f'one publisher now; seen before: {c.first_fault}', vals
+        return Diagnostics.OK, f'{len(c.publishers)} publisher(s) on {c.topic}', vals
 
     # ------------------------------------------------------------------ shutdown
     def close(self) -> None:

@@ -8,11 +8,22 @@ closes the bag (metadata.yaml written). ``custom_data`` holds ``participant``,
 
 The MCAP file is written in small chunks that are flushed to the OS when closed
 (``chunk_size``), so a recorder killed mid-demonstration leaves a bag that
-``bip_ros.io.bags.read_recording`` recovers up to its last complete chunk.
+``bip_ros.io.bags.read_recording`` recovers up to its last complete chunk, and that
+``bip-ros bags repair`` makes whole again (index and metadata.yaml).
+
+A write error (disk full, I/O error) closes the bag with what it has (its metadata written
+where the disk still allows; else ``bip-ros bags repair`` does it), reports ERROR in
+``/diagnostics`` and refuses ``~/start`` until ``out_dir`` has ``min_free_bytes`` free again.
+A gap in a topic (an inter-arrival time above ``gap_periods`` x its typical period, e.g. a
+stalled process) is counted: in ``/diagnostics`` and in the bag's ``custom_data``
+(``bip_ros.gaps``: total; ``bip_ros.gaps.<topic>``: count and longest gap).
 """
 from __future__ import annotations
 
+import collections
 import re
+import shutil
+import statistics
 from functools import partial
 from pathlib import Path
 
@@ -41,6 +52,40 @@ RELIABLE_TOPICS = {'/pam/reference', '/bip/trajectory', '/bip/phase', '/bip/acti
                    '/human/tracking'}
 
 
+class GapCounter:
+    """Gaps in one stream's arrivals: an interval above ``periods`` x the median of the last
+    intervals (after ``warmup`` of them) counts as one gap."""
+
+    def __init__(self, periods: float = 3.0, window: int = 50, warmup: int = 5) -> None:
+        self.periods, self.warmup = float(periods), int(warmup)
+        self.intervals: collections.deque = collections.deque(maxlen=window)
+        self.last_ns: int | None = None
+        self.count = 0
+        self.longest_s = 0.0
+
+    def reset(self) -> None:
+        self.intervals.clear()
+        self.last_ns, self.count, self.longest_s = None, 0, 0.0
+
+    def arrive(self, ns: int) -> bool:
+        """Record an arrival at ``ns``; whether it ended a gap."""
+        last, self.last_ns = self.last_ns, ns
+        if last is None:
+            return False
+        dt = (ns - last) * 1e-9
+        gap = (len(self.intervals) >= self.warmup
+               and dt > self.periods * statistics.median(self.intervals))
+        if gap:
+            self.count += 1
+            self.longest_s = max(self.longest_s, dt)
+        else:
+            self.intervals.append(dt)       # a gap does not stretch the typical period
+        return gap
+
+    def text(self) -> str:
+        return f'{self.count} (longest {self.longest_s:.3f} s)'
+
+
 def _msg_class(typename: str):
     pkg, _, name = typename.split('/')
     mod = __import__(f'{pkg}.msg', fromlist=[name])
@@ -54,6 +99,9 @@ class Recorder(Node):
         self.out_dir, self.prefix = Path(p['out_dir']), p['prefix']
         self.topics, types = list(p['topics']), list(p['types'])
         self.chunk_size = p['chunk_size']
+        self.min_free = int(p['min_free_bytes'])
+        self.write_error = ''           # the last write error; ~/start refused while set
+        self.gaps = {t: GapCounter(p['gap_periods']) for t in self.topics}
         if not re.fullmatch(r'[A-Za-z0-9_.-]+', self.prefix):
             raise StartupError(f'parameter prefix: letters, digits, _ . - only, got {self.prefix!r}')
         if types == [''] or not types:
@@ -83,10 +131,7 @@ class Recorder(Node):
         self.create_service(Trigger, '~/start', self._srv_start)
         self.create_service(Trigger, '~/stop', self._srv_stop)
         self.diag = Diagnostics(self)
-        self.diag.add('recorder', lambda: (Diagnostics.OK, 'recording' if self.writer else 'idle',
-                                           {'bag': str(self.current or ''),
-                                            'messages': self.messages,
-                                            'bags_written': self.bags_written}))
+        self.diag.add('recorder', self._diag)
         self.diag.add_inputs(self.inputs)
 
     def _next_bag(self) -> Path:
@@ -95,10 +140,40 @@ class Recorder(Node):
                 if (m := re.fullmatch(re.escape(self.prefix) + r'_(\d+)', p.name))]
         return self.out_dir / f'{self.prefix}_{(max(used) + 1) if used else 1:03d}'
 
+    def _diag(self):
+        vals = {'bag': str(self.current or ''), 'messages': self.messages,
+                'bags_written': self.bags_written, 'write_error': self.write_error or 'none',
+                **{f'gaps {t}': g.text() for t, g in self.gaps.items()}}
+        if self.write_error:
+            return Diagnostics.ERROR, f'write error: {self.write_error}', vals
+        n_gaps = sum(g.count for g in self.gaps.values())
+        state = 'recording' if self.writer else 'idle'
+        if n_gaps and self.writer:
+            return Diagnostics.WARN, f'{state}: {n_gaps} gap(s) in this bag', vals
+        return Diagnostics.OK, state, vals
+
+    def _free_space_problem(self) -> str | None:
+        """Why a bag cannot start now (too little free space in out_dir), or None."""
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            free = shutil.disk_usage(self.out_dir).free
+        except OSError as exc:
+            return f'{self.out_dir}: {exc.strerror or exc}'
+        if free < self.min_free:
+            return f'{self.out_dir}: {free} bytes free < min_free_bytes {self.min_free}'
+        return None
+
     def _srv_start(self, req, resp):
         if self.writer is not None:
             resp.success, resp.message = False, f'recording {self.current} already'
             return resp
+        problem = self._free_space_problem()
+        if problem:
+            why = f'; after write error: {self.write_error}' if self.write_error else ''
+            resp.success, resp.message = False, f'refused: {problem}{why}'
+            self.get_logger().error(resp.message)
+            return resp
+        self.write_error = ''           # space is back
         path = self._next_bag()
         custom = {k: str(self.p[k]) for k in CUSTOM_FIELDS}
         try:
@@ -109,6 +184,8 @@ class Recorder(Node):
             resp.success, resp.message = False, f'{path}: {exc}'
             return resp
         self.writer, self.current, self.messages = writer, path, 0
+        for g in self.gaps.values():
+            g.reset()
         self.get_logger().info(f'recording {path}')
         resp.success, resp.message = True, str(path)
         return resp
@@ -116,8 +193,30 @@ class Recorder(Node):
     def _on_raw(self, topic: str, raw: bytes) -> None:
         if self.writer is None:
             return
-        self.writer.write(self.conns[topic], self.get_clock().now().nanoseconds, raw)
+        ns = self.get_clock().now().nanoseconds
+        if self.gaps[topic].arrive(ns):
+            g = self.gaps[topic]
+            self.get_logger().warning(f'gap in {topic}: {g.longest_s:.3f} s longest, '
+                                      f'{g.count} in this bag')
+        try:
+            self.writer.write(self.conns[topic], ns, raw)
+        except Exception as exc:  # noqa: BLE001 - disk full, I/O error: stop, keep the bag
+            self._write_failed(exc)
+            return
         self.messages += 1
+
+    def _write_failed(self, exc: BaseException) -> None:
+        """Close the bag with what it has, report ERROR, refuse new bags until space is back."""
+        why = getattr(exc, 'strerror', None) or str(exc) or type(exc).__name__
+        self.write_error = f'{self.current}: {why}'
+        self.get_logger().error(f'write error: {self.write_error}; closing the bag with '
+                                f'{self.messages} messages')
+        try:
+            self._close()
+        except Exception as close_exc:  # noqa: BLE001 - the disk may refuse the summary too
+            self.write_error += (f'; closing failed too ({close_exc}): run `bip-ros bags '
+                                 f'repair {self.current}` once space is back')
+            self.get_logger().error(self.write_error)
 
     def _srv_stop(self, req, resp):
         if self.writer is None:
@@ -131,6 +230,10 @@ class Recorder(Node):
         writer, path = self.writer, self.current
         self.writer = None
         if writer is not None:
+            gaps = {t: g for t, g in self.gaps.items()}
+            writer.set_custom_data('bip_ros.gaps', str(sum(g.count for g in gaps.values())))
+            for topic, g in gaps.items():
+                writer.set_custom_data(f'bip_ros.gaps.{topic}', g.text())
             writer.close()
             self.bags_written += 1
             self.get_logger().info(f'closed {path} ({self.messages} messages)')

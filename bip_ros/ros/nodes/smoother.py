@@ -28,6 +28,7 @@ from bip_ros.control.limits import PressureLimiter
 from bip_ros.control.validation import StampChecker, ValidationError, check_names
 from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.params.nodes.smoother import SPEC
+from bip_ros.ros.commander import SingleCommander
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec, trajectory_arrays
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
@@ -98,6 +99,8 @@ class Smoother(Node):
             JointTrajectory, '/bip/trajectory', COMMAND_QOS, validate=self._check_trajectory,
             deliver=self._take_trajectory, max_rate_hz=max_rate, burst=5,
             flood_text='above trajectory_max_rate_hz')
+        # exactly one publisher (bip_node) may command: a second one sends us to rest
+        self.commander = SingleCommander(self, self.trajectory_input.subscription.topic_name)
         self.inputs.subscribe(Bool, '/bip/active', LATCHED_QOS, validate=bool_data,
                               deliver=self._take_active)
         self.inputs.subscribe(Bool, '/human/tracking', LATCHED_QOS, validate=bool_data,
@@ -137,6 +140,10 @@ class Smoother(Node):
         self._traj_rx = time.monotonic()
 
     def _check_trajectory(self, msg: JointTrajectory) -> tuple[float, np.ndarray, np.ndarray]:
+        fault = self.commander.check()
+        if fault:
+            self._traj = None
+            raise ValidationError('commander', fault)
         m = self.muscles
         idx = check_names(msg.joint_names, m.names)
         n_pts = len(msg.points)
@@ -166,6 +173,10 @@ class Smoother(Node):
     # ------------------------------------------------------------------ the 10 Hz tick
     def _target(self, now_mono: float, now_ros: float) -> np.ndarray:
         rest = self.muscles.rest_pa
+        if self.commander.check():
+            self._traj = None           # never resume a trajectory from that time
+            self.mode = f'rest: {self.commander.fault}'
+            return rest
         if not self.active:
             self.mode = 'rest: not active'
             return rest
@@ -211,6 +222,9 @@ class Smoother(Node):
                 'rate_hits': c.rate_hits, 'clamp_hits': c.clamp_hits}
         level = Diagnostics.OK if self.mode == 'follow' or self.mode.endswith('not active') \
             else Diagnostics.WARN
+        if self.commander.fault:
+            level = Diagnostics.ERROR
+        vals.update({f'commander_{k}': v for k, v in self.commander.status().items()})
         return level, self.mode, vals
 
 
