@@ -20,7 +20,8 @@ def add_parser(sub) -> None:
     p.add_argument('--replay', metavar='BAG', help='drive the graph with a bag\'s hand stream '
                    'instead of sim_partner')
     p.add_argument('--out', default='out/handshake', help='folder for plots and summary.json')
-    p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID when set, else random)')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID when set, else random)')
     p.add_argument('--model', default=None, help='BIP model (default: the bundled one)')
     p.add_argument('--speed', default='normal', choices=('fast', 'normal', 'slow', 'none'),
                    help='sim_partner speed')

@@ -6,7 +6,6 @@ from __future__ import annotations
 import shutil
 
 import numpy as np
-import pytest
 from rosbags.rosbag2 import Reader
 
 from bip_ros.cli.main import main
