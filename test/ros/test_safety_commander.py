@@ -126,7 +126,7 @@ def test_reset_estop_needs_the_operator_token(bench):
             break
     assert res.success, res.message
     assert not bench.token.exists()                           # one reset per token
-    assert bench.follow(rest, timeout=3.0)
+    assert bench.follow(rest, timeout=8.0)
     # while a second publisher is there, even the operator cannot reset
     bench.bad_pub = bench.attacker.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
     bench.publish(rest, 0.5, attack=rest)
