@@ -50,15 +50,16 @@ def check_section(spec: NodeSpec, values: dict[str, Any], where: str = '<params>
 
 
 def _check_wildcard(values: dict[str, Any], where: str) -> None:
-    """A ``/**`` key must be declared by some node, with a value valid there."""
+    """A ``/**`` key must be declared by some node, with a value valid for one of them."""
     n = _n_muscles(values)
     for key, value in values.items():
         specs = [s for s in NODES.values() if key in s]
         if not specs:
             raise ConfigError(f'{where}: /**: parameter {key!r} is not declared by any node')
-        reason = validate(specs[0][key], value, n)
-        if reason:
-            raise ConfigError(f'{where}: /** ({specs[0].node}): parameter {key!r}: {reason}')
+        reasons = [validate(s[key], value, n) for s in specs]
+        if all(reasons):        # valid for none of the nodes that declare it
+            raise ConfigError(f'{where}: /** ({specs[0].node}): parameter {key!r}: '
+                              f'{reasons[0]}')
 
 
 def check_file(path: str | Path) -> dict[str, dict[str, Any]]:
