@@ -3,9 +3,13 @@
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 OUT    ?= out
+# The real ROS 2 Jazzy `ros2` CLI / launch / launch_ros as wheels (not on the package index):
+# installed into the venv when this folder exists (CI has it beside the clone); without it the
+# tests marked ros2tools skip (and fail under CI=true).
+ROS2_TOOLS ?= ../shared/tools/ros2_jazzy_tools
 export PYTHONUNBUFFERED := 1
 
-.PHONY: handshake demo report test lint bench install clean
+.PHONY: handshake demo report test test-launch10 lint bench install ros2-tools clean
 
 $(VENV)/.deps: setup.py requirements-test.txt
 	python3 -m venv $(VENV)
@@ -15,9 +19,25 @@ $(VENV)/.deps: setup.py requirements-test.txt
 	$(PY) -m pip install -q .
 	touch $@
 
-# Reinstall the package itself (non-editable: editable installs skip data_files).
-install: $(VENV)/.deps
+# colcon from the index; the ros2 CLI and launch from $(ROS2_TOOLS) where it exists (their
+# dependencies from the index; --no-deps for the wheels: launch_ros names ament-index-python,
+# which on the index is ros-jazzy-ament-index-python). Re-checked on every run: cheap.
+ros2-tools: $(VENV)/.deps
+	@if [ ! -f $(VENV)/.colcon ]; then \
+	  $(PY) -m pip install -q colcon-common-extensions && touch $(VENV)/.colcon; fi
+	@if [ -d "$(ROS2_TOOLS)" ]; then \
+	  if [ ! -f $(VENV)/.ros2tools ] || [ -n "$$(find "$(ROS2_TOOLS)" -name '*.whl' -newer $(VENV)/.ros2tools)" ]; then \
+	    echo "installing the ROS 2 tools from $(ROS2_TOOLS)"; \
+	    $(PY) -m pip install -q ros-jazzy-ament-index-python osrf-pycommon lark psutil pyyaml packaging catkin-pkg && \
+	    $(PY) -m pip install -q --no-deps --force-reinstall "$(ROS2_TOOLS)"/*.whl && touch $(VENV)/.ros2tools; \
+	  fi; \
+	else echo "ROS 2 tools: $(ROS2_TOOLS) not found; tests marked ros2tools will skip"; fi
+
+# Reinstall the package itself (non-editable: editable installs skip data_files), then give
+# the pip install what ros2 run / ros2 launch need (<venv>/lib/bip_ros/<node>, README).
+install: $(VENV)/.deps ros2-tools
 	$(PY) -m pip install -q --no-deps --force-reinstall .
+	$(VENV)/bin/bip-ros ros2-setup --prefix $(VENV) > /dev/null
 
 # Main job: the whole node graph, headless, on the bundled model against the simulated plant.
 handshake: install
@@ -35,6 +55,10 @@ demo: install
 
 test: install
 	$(PY) -m pytest -q test
+
+# The issue's 10-of-10 `ros2 launch bip_ros handshake.launch.py` runs (`make test` runs fewer).
+test-launch10: install
+	BIP_ROS_LAUNCH_RUNS=10 $(PY) -m pytest -q test/tools/test_launch.py -k repeated
 
 # The import contracts (.importlinter) and the lint rules (ruff.toml); also run by `make test`.
 lint: $(VENV)/.deps

@@ -26,6 +26,10 @@ def pytest_configure(config):
     config.addinivalue_line(
         'markers', 'graph: integration tests that start the node graph as processes '
                    '(deselect with -m "not graph")')
+    config.addinivalue_line(
+        'markers', 'ros2tools: tests with the real ROS 2 tools (ros2 run/launch/topic/param/'
+                   'lifecycle, colcon); skipped when they are not installed, failing under '
+                   'CI=true (deselect with -m "not ros2tools")')
     os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(10, 200)))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 

@@ -9,13 +9,13 @@ import argparse
 import sys
 from typing import Sequence
 
-from bip_ros.cli import demo_data, evaluate, handshake, report, simulate, train
+from bip_ros.cli import demo_data, evaluate, handshake, report, ros2_setup, simulate, train
 from bip_ros.cli.errors import reported_errors
 
 __all__ = ['SUBCOMMANDS', 'build_parser', 'main']
 
 #: one module per subcommand, each with ``add_parser(subparsers)``, in --help order
-SUBCOMMANDS = (train, evaluate, demo_data, simulate, handshake, report)
+SUBCOMMANDS = (train, evaluate, demo_data, simulate, handshake, report, ros2_setup)
 
 
 def build_parser() -> argparse.ArgumentParser:
