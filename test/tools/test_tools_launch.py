@@ -1,0 +1,114 @@
+"""``ros2 launch bip_ros handshake.launch.py`` on the colcon workspace: the simulated graph
+reaches phase >= 0.95, then SIGINT (to the launch process or its whole process group, once or
+twice) ends every node with exit 0 and leaves no Fast DDS segment in /dev/shm; ``replay:=``
+plays the given bag.
+
+``BIP_ROS_LAUNCH_RUNS`` (default 2) sets the repetitions of ``test_launch_repeated``;
+``make test-launch10`` runs the issue's 10 of 10.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+import tools_env as te
+
+HANDSHAKE_NODES = {'sim_plant', 'pam_driver', 'smoother', 'bip_node', 'sim_partner'}
+RUNS = int(os.environ.get('BIP_ROS_LAUNCH_RUNS', '2'))
+DOUBLE_SIGINT = ('issue 16 "a second SIGINT kills every node": ros.runtime.run() restores '
+                 "Python's SIGINT handler after try_shutdown() while the executor and nodes "
+                 'still exist (fixed by H16a)')
+
+
+def start_handshake(ws, graph, *args: str) -> te.Proc:
+    return graph.start('launch', [str(te.BIN / 'ros2'), 'launch', 'bip_ros',
+                                  'handshake.launch.py', *args], cwd=graph.tmp)
+
+
+def stop(proc: te.Proc, group: bool, sigints: int) -> int | None:
+    """SIGINT ``sigints`` times (0.5 s apart) to the launch process or its group; its exit."""
+    for i in range(sigints):
+        if i:
+            time.sleep(0.5)
+        proc.sigint(group=group)
+    return proc.wait(timeout=90)
+
+
+def run_once(ws, make_graph, group: bool = False, sigints: int = 1) -> dict:
+    """One launch: phase >= 0.95, then stop; what happened (asserted by the callers)."""
+    env = ws.env(te.fresh_domain())
+    graph = make_graph(env)
+    proc = start_handshake(ws, graph)
+    t0 = time.monotonic()
+    phase = te.probe(['phase', '--min', '0.95', '--timeout', '150'], env, timeout=150)
+    reached_s = time.monotonic() - t0
+    code = stop(proc, group, sigints)
+    out = proc.output()
+    time.sleep(1.0)
+    return {'phase': phase, 'reached_s': reached_s, 'launch_exit': code,
+            'exits': te.launch_exits(out), 'started': te.launch_started(out),
+            'orphans': te.orphan_segments(graph.shm_before), 'output': out}
+
+
+def check_clean(r: dict) -> None:
+    assert r['phase']['ok'], f'phase {r["phase"]}\n{r["output"][-6000:]}'
+    assert set(r['started']) == HANDSHAKE_NODES, r['started']
+    assert r['launch_exit'] == 0, f'launch exit {r["launch_exit"]}\n{r["output"][-6000:]}'
+    assert r['exits'] == {n: 0 for n in HANDSHAKE_NODES}, r['exits']
+    assert 'Traceback' not in r['output'] and 'Aborted' not in r['output']
+    assert r['orphans'] == [], r['orphans']
+
+
+@pytest.mark.parametrize('group,sigints', [
+    (False, 1),
+    # launch forwards its own SIGINT to nodes that got the group's: each sees two
+    pytest.param(True, 1, marks=pytest.mark.xfail(reason=DOUBLE_SIGINT, strict=False)),
+    pytest.param(False, 2, marks=pytest.mark.xfail(reason=DOUBLE_SIGINT, strict=False)),
+    pytest.param(True, 2, marks=pytest.mark.xfail(reason=DOUBLE_SIGINT, strict=False)),
+], ids=['launch-1', 'group-1', 'launch-2', 'group-2'])
+def test_launch_handshake_then_sigint(colcon_ws, make_graph, group, sigints):
+    check_clean(run_once(colcon_ws, make_graph, group, sigints))
+
+
+def test_launch_repeated(colcon_ws, make_graph, tmp_path):
+    """``RUNS`` launches in a row, each reaching phase >= 0.95 and ending cleanly."""
+    results = []
+    for i in range(RUNS):
+        r = run_once(colcon_ws, make_graph)
+        results.append(r)
+        (tmp_path / f'run{i}.log').write_text(r['output'])
+    lines = [f'run {i}: max phase {r["phase"]["max_phase"]} after {r["reached_s"]:.0f} s, '
+             f'launch exit {r["launch_exit"]}, node exits {r["exits"]}'
+             for i, r in enumerate(results)]
+    print('\n'.join(lines))
+    good = [r['phase']['ok'] and r['launch_exit'] == 0 and
+            r['exits'] == {n: 0 for n in HANDSHAKE_NODES} and not r['orphans'] for r in results]
+    assert all(good), f'{sum(good)} of {RUNS} runs clean:\n' + '\n'.join(lines)
+
+
+def _other_bag(tmp_path: Path) -> Path:
+    from bip_ros.paths import default_bags_dir, natural_key
+
+    bags = sorted((p for p in default_bags_dir().iterdir() if p.is_dir()), key=natural_key)
+    src = bags[-1]                     # not the first bundled bag, the replayer's default
+    dst = tmp_path / 'my_replay_bag'
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.xfail(reason='issue 16 "replay:=BAG is ignored": launch_ros writes it under /**, '
+                          'which loses to replayer: in config/replayer.yaml (fixed by H16a)',
+                   strict=False)
+def test_launch_replay_plays_the_given_bag(colcon_ws, make_graph, tmp_path):
+    bag = _other_bag(tmp_path)
+    env = colcon_ws.env(te.fresh_domain())
+    graph = make_graph(env)
+    proc = start_handshake(colcon_ws, graph, f'replay:={bag}')
+    m = proc.wait_output(r'replaying \d+ samples .* of (\S+)', timeout=120)
+    assert m, proc.output()[-4000:]
+    stop(proc, group=False, sigints=1)
+    assert 'sim_partner' not in te.launch_started(proc.output())
+    assert str(bag) in m.group(0), m.group(0)
