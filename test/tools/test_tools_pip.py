@@ -42,6 +42,7 @@ def test_pip_install_serves_ros2_run_and_launch(colcon_ws, make_graph, tmp_path)
                                           'AMENT_PREFIX_PATH': f'{prefix}:{sys.prefix}'})
     subprocess.run([sys.executable, '-m', 'bip_ros.cli', 'ros2-setup', '--prefix', str(prefix)],
                    env=env, check=True, timeout=120, capture_output=True)
+    assert te.ros2(['pkg', 'prefix', 'bip_ros'], env).stdout.strip() == str(prefix)
     listed = te.ros2(['pkg', 'executables', 'bip_ros'], env).stdout.split()
     assert all(node in listed for node in te.NODES), listed
     graph = make_graph(env)
@@ -52,4 +53,3 @@ def test_pip_install_serves_ros2_run_and_launch(colcon_ws, make_graph, tmp_path)
     launch.sigint()
     assert launch.wait(timeout=90) == 0, launch.output()[-4000:]
     assert seen['ok'], f'{seen}\n{launch.output()[-4000:]}'
-    assert str(prefix / 'lib' / 'bip_ros') in launch.output()
