@@ -138,13 +138,13 @@ PARAMS_INPUTS = [
 
 
 def _param_set(env, node, name, value, applied):
-    res = te.ros2(['param', 'set', '--no-daemon', '--spin-time', '3', f'/{node}', name, value],
-                  env, timeout=120, check=False)
+    res = te.ros2_graph(['param', 'set', '--no-daemon', '--spin-time', '3', f'/{node}', name, value],
+                        env)
     out = (res.stdout + res.stderr).strip()
     if applied:
         assert 'Set parameter successful' in out, out
-        got = te.ros2(['param', 'get', '--no-daemon', '--spin-time', '3', f'/{node}', name],
-                      env, timeout=120).stdout
+        got = te.ros2_graph(['param', 'get', '--no-daemon', '--spin-time', '3', f'/{node}',
+                             name], env).stdout
         assert value.strip("'").lower() in got.lower(), got
     else:
         assert 'Setting parameter failed' in out, out
@@ -172,10 +172,10 @@ def test_lifecycle_full_cycle(inputs_graph, node):
     ``ros2 lifecycle get``."""
     env = inputs_graph.env
     lc = ['lifecycle', 'get', '--no-daemon', '--spin-time', '3', f'/{node}']
-    assert te.ros2(lc, env, timeout=120).stdout.startswith('active'), node
+    assert te.ros2_graph(lc, env).stdout.startswith('active'), node
     for transition, state in CYCLE:
-        res = te.ros2(['lifecycle', 'set', '--no-daemon', '--spin-time', '3', f'/{node}',
-                       transition], env, timeout=120, check=False)
+        res = te.ros2_graph(['lifecycle', 'set', '--no-daemon', '--spin-time', '3', f'/{node}',
+                             transition], env)
         assert 'Transitioning successful' in res.stdout, (transition, res.stdout, res.stderr)
-        got = te.ros2(lc, env, timeout=120).stdout
+        got = te.ros2_graph(lc, env).stdout
         assert got.startswith(state), (transition, got)

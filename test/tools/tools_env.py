@@ -176,6 +176,17 @@ def ros2(args: list[str], env: dict[str, str], timeout: float = 90.0,
     return res
 
 
+def ros2_graph(args: list[str], env: dict[str, str], timeout: float = 120.0,
+               tries: int = 4) -> subprocess.CompletedProcess:
+    """``ros2 <args>`` for a verb that looks a node up first (param, lifecycle): retried
+    while it answers "Node not found" (discovery within --spin-time on a loaded machine)."""
+    for _ in range(tries):
+        res = ros2(args, env, timeout=timeout, check=False)
+        if 'Node not found' not in res.stdout + res.stderr:
+            break
+    return res
+
+
 def probe(args: list[str], env: dict[str, str], timeout: float = 120.0) -> dict:
     """Run graph_probe.py (an rclpy helper of these tests); its JSON answer."""
     res = subprocess.run([sys.executable, str(PROBE), *args], env=env, capture_output=True,
