@@ -1,0 +1,112 @@
+"""Survivors report of a mutmut run (``make mutation``): score per module, every survivor.
+
+Reads the ``*.meta`` files mutmut leaves in its mutants directory, groups the mutants into the
+modules the mutation target covers, marks the survivors that docs/MUTATION.md lists as
+equivalent (a line ``- `MUTANT_NAME`: reason``), and writes the report (score per module, then
+each survivor with its diff from ``mutmut show``). Exit status 1 when a survivor is neither
+killed nor listed as equivalent, or a module scores below the target.
+
+Usage: python test/mutation_report.py MUTANTS_DIR REPORT_FILE [--no-diff]
+"""
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import re
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+TARGET = 0.90
+EQUIVALENTS_FILE = Path('docs/MUTATION.md')
+
+# (module label, meta file under the mutants dir, fnmatch patterns of the mutant names counted).
+MODULES = [
+    ('filter (core/filter.py)', 'bip_ros/core/filter.py.meta', ['bip_ros.core.filter.*']),
+    ('model validation (core/model.py validate, load)', 'bip_ros/core/model.py.meta',
+     ['bip_ros.core.model.*validate__mutmut_*', 'bip_ros.core.model.*load__mutmut_*']),
+    ('limiter (control/limits.py)', 'bip_ros/control/limits.py.meta', ['bip_ros.control.limits.*']),
+    ('watchdog (control/watchdog.py)', 'bip_ros/control/watchdog.py.meta',
+     ['bip_ros.control.watchdog.*']),
+]
+
+# mutmut's exit-code meaning (mutmut/stats.py); anything else is "suspicious".
+STATUS = {1: 'killed', 3: 'killed', 0: 'survived', 5: 'no tests', 33: 'no tests', 34: 'skipped',
+          36: 'timeout', 24: 'timeout', -24: 'timeout', 152: 'timeout', 255: 'timeout',
+          37: 'caught by type check', None: 'not checked'}
+KILLED = {'killed', 'timeout', 'caught by type check'}
+
+
+def equivalents(path: Path = EQUIVALENTS_FILE) -> dict[str, str]:
+    """Mutant name -> reason, from the ``- `name`: reason`` lines of docs/MUTATION.md."""
+    if not path.is_file():
+        return {}
+    out = {}
+    for line in path.read_text(encoding='utf-8').splitlines():
+        m = re.match(r'\s*-\s+`([^`]+__mutmut_\d+)`\s*:\s*(.*)', line)
+        if m:
+            out[m.group(1)] = m.group(2).strip()
+    return out
+
+
+def load_results(mutants_dir: Path) -> list[tuple[str, list[tuple[str, str]]]]:
+    """``[(module label, [(mutant name, status), ...]), ...]`` for the modules above."""
+    out = []
+    for label, meta, patterns in MODULES:
+        path = mutants_dir / meta
+        codes = json.loads(path.read_text())['exit_code_by_key'] if path.is_file() else {}
+        rows = [(name, STATUS.get(code, 'suspicious')) for name, code in sorted(codes.items())
+                if any(fnmatch.fnmatch(name, p) for p in patterns)]
+        out.append((label, rows))
+    return out
+
+
+def show(name: str) -> str:
+    """The mutant's diff as ``mutmut show`` prints it (run from the project root)."""
+    done = subprocess.run([sys.executable, '-m', 'mutmut', 'show', name], capture_output=True,
+                          text=True, check=False)
+    return (done.stdout or done.stderr).rstrip()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('mutants_dir', type=Path)
+    ap.add_argument('report', type=Path)
+    ap.add_argument('--no-diff', action='store_true', help='list survivors without their diffs')
+    args = ap.parse_args(argv)
+    eq = equivalents()
+    results = load_results(args.mutants_dir)
+    lines = [f'mutation score per module (target >= {TARGET:.0%} killed; equivalent mutants '
+             f'listed in {EQUIVALENTS_FILE} are left out of the denominator)', '']
+    ok = True
+    survivors = []
+    for label, rows in results:
+        counts = Counter(status for _, status in rows)
+        killed = sum(counts[s] for s in KILLED)
+        equiv = [n for n, s in rows if s not in KILLED and n in eq]
+        open_ = [(n, s) for n, s in rows if s not in KILLED and n not in eq]
+        total = len(rows)
+        raw = killed / total if total else 0.0
+        net = killed / (total - len(equiv)) if total - len(equiv) else 1.0
+        ok &= bool(total) and net >= TARGET and not open_
+        detail = ', '.join(f'{s} {c}' for s, c in sorted(counts.items()))
+        lines.append(f'{label}: {killed}/{total} killed = {raw:.1%}; {len(equiv)} equivalent; '
+                     f'score {net:.1%}; {len(open_)} unexplained ({detail})')
+        survivors += [(label, n, s, eq.get(n)) for n, s in rows if s not in KILLED]
+    lines += ['', f'survivors ({len(survivors)}):']
+    for label, name, status, reason in survivors:
+        lines += ['', f'== {name}  [{status}]  ' + (f'EQUIVALENT: {reason}' if reason else
+                                                   'UNEXPLAINED')]
+        if not args.no_diff:
+            lines.append(show(name))
+    args.report.parent.mkdir(parents=True, exist_ok=True)
+    args.report.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    print('\n'.join(lines[:2 + len(results)]))
+    print(f'report: {args.report} ({"all explained" if ok else "UNEXPLAINED SURVIVORS or score below target"})')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
