@@ -63,11 +63,15 @@ def load_results(mutants_dir: Path) -> list[tuple[str, list[tuple[str, str]]]]:
     return out
 
 
-def show(name: str) -> str:
-    """The mutant's diff as ``mutmut show`` prints it (run from the project root)."""
-    done = subprocess.run([sys.executable, '-m', 'mutmut', 'show', name], capture_output=True,
-                          text=True, check=False)
-    return (done.stdout or done.stderr).rstrip()
+def show(name: str, source: Path) -> str:
+    """The mutant's diff, as ``mutmut show`` prints it (in-process when mutmut allows)."""
+    try:
+        from mutmut.mutation.diff_apply import get_diff_for_mutant
+        return get_diff_for_mutant(name, path=source).rstrip()
+    except Exception:  # noqa: BLE001 - another mutmut version: ask its command line
+        done = subprocess.run([sys.executable, '-m', 'mutmut', 'show', name], capture_output=True,
+                              text=True, check=False)
+        return (done.stdout or done.stderr).rstrip()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -77,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--no-diff', action='store_true', help='list survivors without their diffs')
     args = ap.parse_args(argv)
     eq = equivalents()
+    meta_of = {label: meta for label, meta, _ in MODULES}
     results = load_results(args.mutants_dir)
     lines = [f'mutation score per module (target >= {TARGET:.0%} killed; equivalent mutants '
              f'listed in {EQUIVALENTS_FILE} are left out of the denominator)', '']
@@ -94,13 +99,14 @@ def main(argv: list[str] | None = None) -> int:
         detail = ', '.join(f'{s} {c}' for s, c in sorted(counts.items()))
         lines.append(f'{label}: {killed}/{total} killed = {raw:.1%}; {len(equiv)} equivalent; '
                      f'score {net:.1%}; {len(open_)} unexplained ({detail})')
-        survivors += [(label, n, s, eq.get(n)) for n, s in rows if s not in KILLED]
+        source = meta_of[label].removesuffix('.meta')
+        survivors += [(label, n, s, eq.get(n), source) for n, s in rows if s not in KILLED]
     lines += ['', f'survivors ({len(survivors)}):']
-    for label, name, status, reason in survivors:
+    for label, name, status, reason, source in survivors:
         lines += ['', f'== {name}  [{status}]  ' + (f'EQUIVALENT: {reason}' if reason else
                                                    'UNEXPLAINED')]
         if not args.no_diff:
-            lines.append(show(name))
+            lines.append(show(name, Path(source)))
     args.report.parent.mkdir(parents=True, exist_ok=True)
     args.report.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     print('\n'.join(lines[:2 + len(results)]))

@@ -1,0 +1,221 @@
+"""BipFilter behaviours that mutation testing found unchecked (docs/MUTATION.md): one each."""
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+from bip_ros.core.basis import GaussianBasis
+from bip_ros.core.filter import BipFilter, FilterConfig, process_noise
+from bip_ros.core.model import BipModel
+from bip_ros.core.synthetic import make_demos, sample_demo
+
+from dense_ekf import DenseEkf, basis_row, white_acceleration_noise
+
+RATE = 30.0
+
+
+@pytest.fixture(scope='module')
+def demos():
+    return make_demos(n_demos=30, n_obs=2, n_ctl=3, seed=5)
+
+
+@pytest.fixture(scope='module')
+def model(demos):
+    return BipModel.train(demos[0], slice(0, 2), n_basis=8, sample_rate_hz=RATE)
+
+
+def feed(fast, dense, y, n):
+    for k in range(n):
+        dt = 0.0 if k == 0 else 1.0 / RATE
+        fast.assimilate(y[k, :2], dt)
+        if dense is not None:
+            dense.predict(dt)
+            dense.update(y[k, :2])
+
+
+def dense_curve(model, mu, d, phases):
+    """DoF ``d`` in data units at ``phases`` from a dense state mean (reference basis)."""
+    start = sum(model.bases[j].n_basis for j in range(d))
+    b = model.bases[d]
+    w = mu[2 + start:2 + start + b.n_basis]
+    rows = np.array([basis_row(p, b.n_basis, b.width)[0] for p in phases])
+    return model.offset[d] + model.scale[d] * (rows @ w)
+
+
+@pytest.mark.parametrize('dt', [0.002, 1.0 / 30, 0.4, 2.5])
+@pytest.mark.parametrize('q', [1e-3, 0.7])
+def test_process_noise_is_the_white_acceleration_integral(dt, q):
+    np.testing.assert_allclose(process_noise(dt, q), white_acceleration_noise(dt, q), rtol=1e-12)
+
+
+@pytest.mark.parametrize('n_basis', [[6, 6, 8, 10, 8], [6, 7, 8, 8, 8], [8, 7, 8, 8, 9]],
+                         ids=['ctl-groups', 'obs-groups', 'shared-basis'])
+def test_rollout_with_per_dof_bases_matches_the_dense_reference(demos, n_basis):
+    model = BipModel.train(demos[0], slice(0, 2), n_basis=n_basis, sample_rate_hz=RATE)
+    cfg = FilterConfig(full_covariance=True)
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
+    y, _ = sample_demo(90, np.array([1.2, 0.8]), demos[1], np.random.default_rng(3))
+    feed(fast, dense, y, 30)
+    r = fast.rollout(n_samples=9, with_std=True)
+    for j, d in enumerate(model.controlled_idx):
+        np.testing.assert_allclose(r.controlled[:, j], dense_curve(model, dense.mu, d, r.phases),
+                                   rtol=1e-9, atol=1e-9)
+    for j, d in enumerate(model.observed_idx):
+        np.testing.assert_allclose(r.observed[:, j], dense_curve(model, dense.mu, d, r.phases),
+                                   rtol=1e-9, atol=1e-9)
+    c_now, o_now = fast.state_at_phase()
+    np.testing.assert_allclose(c_now, r.controlled[0], rtol=1e-12)
+    np.testing.assert_allclose(o_now, r.observed[0], rtol=1e-12)
+
+
+def test_measurement_noise_scale_multiplies_the_model_noise(model, demos):
+    cfg = FilterConfig(full_covariance=True, measurement_noise_scale=4.0)
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
+    y, _ = sample_demo(60, np.array([1.1, 0.9]), demos[1], np.random.default_rng(8))
+    feed(fast, dense, y, 20)
+    np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('phase_accel_noise', -1.0, 'filter config phase_accel_noise must be a finite number >= 0, got -1.0'),
+    ('min_phase_velocity', float('nan'), 'filter config min_phase_velocity must be a finite number >= 0, got nan'),
+    ('measurement_noise_scale', 0.0, 'filter config measurement_noise_scale must be > 0'),
+    ('initial_phase', 1.5, 'filter config initial_phase must lie in [0, 1], got 1.5'),
+    ('initial_phase', -0.1, 'filter config initial_phase must lie in [0, 1], got -0.1'),
+    ('pending_limit', 0, 'filter config pending_limit must be >= 1'),
+    ('max_rollout_samples', 1, 'filter config max_rollout_samples must be >= 2'),
+])
+def test_bad_filter_config_is_refused_naming_the_field(field, value, message):
+    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+        FilterConfig(**{field: value}).validate()
+
+
+@pytest.mark.parametrize('field, value', [('initial_phase', 1.0), ('initial_phase', 0.0),
+                                          ('pending_limit', 1), ('max_rollout_samples', 2)])
+def test_filter_config_boundary_values_are_accepted(field, value):
+    FilterConfig(**{field: value}).validate()
+
+
+def test_covariance_needs_full_covariance(model):
+    with pytest.raises(RuntimeError, match=r'^covariance\(\) needs FilterConfig\(full_covariance=True\)$'):
+        BipFilter(model).covariance()
+
+
+def test_time_and_update_count_start_at_zero_and_accumulate(model, demos):
+    filt = BipFilter(model)
+    filt.predict(0.25)
+    filt.predict(0.5)
+    assert filt.time == 0.75
+    y, _ = sample_demo(40, np.array([1.0, 1.0]), demos[1], np.random.default_rng(1))
+    for k in range(3):
+        filt.update(y[k, :2])
+    assert filt.n_updates == 3
+    filt.reset()
+    assert filt.time == 0.0 and filt.n_updates == 0
+
+
+def test_predict_by_one_second_moves_the_phase_by_the_phase_velocity(model):
+    filt = BipFilter(model)
+    vel = filt.phase_velocity
+    filt.predict(1.0)
+    assert filt.phase == pytest.approx(min(vel, 1.0))
+    assert filt.time == 1.0
+
+
+@pytest.mark.parametrize('as_input', [list, tuple, lambda v: np.asarray(v, dtype=np.float32),
+                                      lambda v: np.asarray(v)[None, :], lambda v: [list(v)]],
+                         ids=['list', 'tuple', 'float32', '2-D array', '2-D list'])
+def test_update_accepts_any_sequence_of_observed_values(model, demos, as_input):
+    y, _ = sample_demo(40, np.array([1.0, 1.0]), demos[1], np.random.default_rng(2))
+    ref, other = BipFilter(model), BipFilter(model)
+    v = y[5, :2].astype(np.float32).astype(float)       # exactly representable in float32
+    ref.update(v)
+    other.update(as_input(v))
+    np.testing.assert_array_equal(other.mean(), ref.mean())
+
+
+def test_nan_observation_message():
+    demos, _, _ = make_demos(n_demos=10, n_obs=1, n_ctl=1, seed=2)
+    filt = BipFilter(BipModel.train(demos, [0], n_basis=5))
+    with pytest.raises(ValueError, match='^observation contains NaN or inf$'):
+        filt.update([float('inf')])
+
+
+def test_negative_noise_that_skipped_validation_fails_with_a_clear_linalg_error(model):
+    bad = dataclasses.replace(model, noise_var=-1e3 * np.ones(model.n_dof))
+    filt = BipFilter(bad)
+    with pytest.raises(np.linalg.LinAlgError, match='^innovation covariance is not positive definite$'):
+        filt.update(model.mean_trajectory(2)[0, :2])
+
+
+def test_pending_columns_are_counted_and_folded_at_the_limit(model, demos):
+    filt = BipFilter(model, FilterConfig(pending_limit=8))
+    y, _ = sample_demo(60, np.array([1.0, 1.0]), demos[1], np.random.default_rng(4))
+    for k in range(30):
+        filt.assimilate(y[k, :2], 1.0 / RATE)
+        assert filt._pending_cols == sum(v.shape[1] for v in filt._pending)
+        assert filt._pending_cols < 8
+    filt.fold()
+    assert filt._pending_cols == 0 and not filt._pending
+    filt.assimilate(y[30, :2], 1.0 / RATE)
+    filt.reset()
+    assert filt._pending_cols == 0 and not filt._pending
+
+
+def test_rollout_without_std_has_none(model):
+    assert BipFilter(model).rollout(n_samples=5).controlled_std is None
+
+
+@pytest.mark.parametrize('n', [1, 2, 5])
+def test_rollout_by_samples_spaces_phases_evenly_from_start_to_one(model, n):
+    filt = BipFilter(model, FilterConfig(initial_phase=0.2))
+    r = filt.rollout(n_samples=n)
+    expect = np.array([0.2]) if n == 1 else np.linspace(0.2, 1.0, n)
+    np.testing.assert_allclose(r.phases, expect, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.times, (expect - 0.2) / filt.phase_velocity, rtol=1e-12, atol=1e-12)
+    assert r.controlled.shape == (n, model.controlled_idx.size)
+
+
+def test_rollout_lookahead_past_the_end_starts_at_one(model):
+    r = BipFilter(model).rollout(n_samples=3, lookahead_s=1e3)
+    np.testing.assert_array_equal(r.phases, [1.0, 1.0, 1.0])
+
+
+def test_rollout_with_zero_phase_velocity_has_infinite_times_except_now(model):
+    filt = BipFilter(model, FilterConfig(initial_phase=0.3))
+    filt.reset(phase_velocity=0.0)
+    r = filt.rollout(n_samples=4)
+    assert r.times[0] == 0.0 and np.all(np.isinf(r.times[1:]))
+    r = filt.rollout(time_step=0.1)
+    assert r.phases.size == filt.config.max_rollout_samples
+    np.testing.assert_allclose(r.times[:3], [0.0, 0.1, 0.2])
+
+
+def test_rollout_by_time_step_stops_at_phase_one_exactly(model):
+    filt = BipFilter(model)
+    filt.reset(phase_velocity=0.5)
+    np.testing.assert_array_equal(filt.rollout(time_step=0.5).phases, [0.0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_array_equal(filt.rollout(time_step=0.5, lookahead_s=1.0).phases, [0.5, 0.75, 1.0])
+    assert filt.rollout(time_step=0.5, lookahead_s=1e3).phases.size == 1
+
+
+@pytest.mark.parametrize('kwargs, message', [
+    ({}, 'give exactly one of n_samples or time_step'),
+    ({'n_samples': 3, 'time_step': 0.1}, 'give exactly one of n_samples or time_step'),
+    ({'n_samples': 0}, 'n_samples must be >= 1, got 0'),
+    ({'time_step': -0.1}, 'time_step must be > 0, got -0.1'),
+    ({'time_step': 0.0}, 'time_step must be > 0, got 0.0'),
+])
+def test_bad_rollout_request_is_refused(model, kwargs, message):
+    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+        BipFilter(model).rollout(**kwargs)
+
+
+def test_gaussian_basis_of_the_reference_matches_the_package_basis():
+    for n, width in ((1, None), (7, None), (9, 0.05)):
+        b = GaussianBasis(n, width)
+        for p in (0.0, 0.37, 1.0):
+            v, dv = basis_row(p, n, width)
+            np.testing.assert_allclose(v, b.values(p)[0], rtol=1e-13)
+            np.testing.assert_allclose(dv, b.derivatives(p)[0], rtol=1e-12, atol=1e-14)
