@@ -110,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     args.report.parent.mkdir(parents=True, exist_ok=True)
     args.report.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     print('\n'.join(lines[:2 + len(results)]))
-    print(f'report: {args.report} ({"all explained" if ok else "UNEXPLAINED SURVIVORS or score below target"})')
+    verdict = 'all explained' if ok else 'UNEXPLAINED SURVIVORS or score below target'
+    print(f'report: {args.report} ({verdict})')
     return 0 if ok else 1
 
 

@@ -79,7 +79,8 @@ def test_measurement_noise_scale_multiplies_the_model_noise(model, demos):
 
 @pytest.mark.parametrize('field, value, message', [
     ('phase_accel_noise', -1.0, 'filter config phase_accel_noise must be a finite number >= 0, got -1.0'),
-    ('min_phase_velocity', float('nan'), 'filter config min_phase_velocity must be a finite number >= 0, got nan'),
+    ('min_phase_velocity', float('nan'),
+     'filter config min_phase_velocity must be a finite number >= 0, got nan'),
     ('measurement_noise_scale', 0.0, 'filter config measurement_noise_scale must be > 0'),
     ('initial_phase', 1.5, 'filter config initial_phase must lie in [0, 1], got 1.5'),
     ('initial_phase', -0.1, 'filter config initial_phase must lie in [0, 1], got -0.1'),

@@ -15,8 +15,13 @@ def limiter(**kw) -> PressureLimiter:
     return PressureLimiter(**args)
 
 
+def exact(message: str) -> str:
+    """A ``match`` pattern for exactly ``message``."""
+    return '^' + re.escape(message) + '$'
+
+
 def refused(message, **kw):
-    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+    with pytest.raises(ValueError, match=exact(message)):
         limiter(**kw)
 
 
@@ -77,7 +82,7 @@ def test_default_max_dt_is_50_ms():
 
 
 def test_all_scalar_limits_are_refused():
-    with pytest.raises(ValueError, match='^' + re.escape('min_pa: expected a non-empty 1-D array, got shape ()') + '$'):
+    with pytest.raises(ValueError, match=exact('min_pa: expected a non-empty 1-D array, got shape ()')):
         PressureLimiter(0.0, 1.0, 1.0, 0.0)
 
 
@@ -125,7 +130,7 @@ def test_boundary_limits_are_accepted(kw):
 
 
 def test_reset_with_a_bad_pressure_names_it():
-    with pytest.raises(ValueError, match='^' + re.escape('reset pressure: non-finite values at muscle indices [0]') + '$'):
+    with pytest.raises(ValueError, match=exact('reset pressure: non-finite values at muscle indices [0]')):
         limiter().reset([np.nan, 1.0])
 
 

@@ -161,8 +161,7 @@ def test_missing_header_field_is_named(tmp_path):
     header = model.header()
     del header['phase_var']
     path = rewrite(model.save(tmp_path / 'm.npz'), header)
-    with pytest.raises(ModelError, match='^' + re.escape(f"{path}: bad model header field (KeyError: 'phase_var')") + '$'):
-        BipModel.load(path)
+    load_refused(path, "bad model header field (KeyError: 'phase_var')")
 
 
 def load_refused(path, message):
