@@ -98,8 +98,8 @@ def test_time_to_safe_bound_uses_the_distance_to_safe():
     lim = PressureLimiter([1e4, 0.0], [5e5, 3e5], [1e5, 1e5], [2e4, 2.5e5])
     sup = SafetySupervisor(lim, 0.1, 0.1, ramp_time_s=0.5)
     assert sup.time_to_safe_bound_s() == pytest.approx(4.8)          # (5e5 - 2e4) / 1e5
-    lim2 = PressureLimiter([0.0], [3e5], [1e5], [2.5e5])
-    assert SafetySupervisor(lim2, 0.1, 0.1, 0.5).time_to_safe_bound_s() == pytest.approx(2.5)
+    lim2 = PressureLimiter([1e5], [3e5], [1e5], [2.5e5])
+    assert SafetySupervisor(lim2, 0.1, 0.1, 0.5).time_to_safe_bound_s() == pytest.approx(1.5)
     assert sup.time_to_safe_bound_s([3e5, 2.5e5]) == pytest.approx(2.8)
 
 
