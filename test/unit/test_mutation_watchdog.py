@@ -158,16 +158,21 @@ def test_the_ramp_reports_safe_only_within_a_micro_pascal(offset, state):
     assert got is state
 
 
-def test_ramp_restarts_and_finishes_when_the_clock_goes_back():
+def test_ramp_restarts_from_where_it_is_when_the_clock_goes_back():
     lim, sup = make(ramp=1.0)
     go_ok(lim, sup, t=10.0, ref=(3e5, 3e5))
     sup.set_tracking(False)
-    for t in (10.0, 10.5, 10.25):                  # the clock jumps back 0.25 s mid-ramp
+    for t in (10.0, 10.5):                          # trip at 10, halfway at 10.5: 2e5
         fresh(sup, t)
         out, state = sup.target(None, t)
-    t = 10.25
-    while t < 11.5:
-        t += 0.125
+    np.testing.assert_allclose(out, [2e5, 2e5], rtol=1e-12)
+    fresh(sup, 9.5)                                 # the clock jumps back before the trip
+    out, state = sup.target(None, 9.5)
+    np.testing.assert_allclose(out, [2e5, 2e5], rtol=1e-12)
+    fresh(sup, 10.0)                                # the new ramp runs from 9.5, from 2e5
+    out, state = sup.target(None, 10.0)
+    np.testing.assert_allclose(out, [1.5e5, 1.5e5], rtol=1e-12)
+    for t in (10.25, 10.5):
         fresh(sup, t)
         out, state = sup.target(None, t)
     assert state is SafetyState.SAFE
