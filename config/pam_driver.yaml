@@ -1,7 +1,7 @@
 # PAM driver (bip_ros.ros.nodes.pam_driver): per-muscle pressure PID (bip_ros.control.pid) behind
 # the safety layer (PressureLimiter + SafetySupervisor, docs/SAFETY.md). Muscle set and
 # per-muscle limits: config/muscles.yaml. Pressures gauge Pa, times s.
-# Output: valve command = supply pressure the valve tries to reach, gauge Pa.
+# Output: valve command = supply pressure the valve tries to reach, gauge Pa, <= max_pressure_pa.
 # Gains tuned against config/plant.yaml (test/unit/test_sim_plant_pid.py checks a step settles).
 # The defaults live in bip_ros/params/nodes/pam_driver.py; this file must equal them.
 pam_driver:
@@ -16,7 +16,6 @@ pam_driver:
     out_max: 700000.0
     i_limit: 300000.0
     kff: 1.0       # reference feedforward (the valve command is a pressure)
-    valve_headroom_pa: 30000.0      # valve command <= max_pressure_pa + this
     state_rate_hz: 100.0            # /pam/state
     # safety (docs/SAFETY.md): time to safe <= reference_timeout_s + 2 ticks
     #   + max(ramp_time_s, max_i |max_i - rest_i| / max_rate_i)
@@ -25,7 +24,11 @@ pam_driver:
                                     # backend crosses DDS, which stalls ~0.1 s on a loaded PC)
     ramp_time_s: 1.0
     recover_hold_s: 0.5
-    overpressure_margin_pa: 60000.0 # measured > max_pressure_pa + this latches the e-stop
+    overpressure_margin_pa: 5000.0  # measured > max_pressure_pa + this (~6 sigma of the sensor
+                                    # noise) for overpressure_samples samples: e-stop, vent
+    overpressure_samples: 3
+    device_timeout_s: 0.1           # ValveIO.set_command_timeout: the board goes safe by itself
+    reference_resubscribe_s: 2.0    # active + reference stale this long + a publisher: resubscribe
     sensor_min_pa: -50000.0         # measurements outside are invalid (dropped)
     sensor_max_pa: 1000000.0
     # input guards

@@ -4,7 +4,7 @@
 sim_plant:
   ros__parameters:
     initial_pressure: rest      # rest | zero | min: muscle pressures at start
-    command_timeout_s: 0.05     # valve commands reported stale after this (valves hold)
+    command_timeout_s: 0.1      # no valid valve command this long: vent to rest (reported)
     command_max_rate_hz: 1500.0 # flood guard on /pam/valve_command (3x the 500 Hz stream)
     max_future_s: 0.05          # drop commands stamped further ahead than this, s
     max_age_s: 0.1              # drop commands older than this, s

@@ -193,3 +193,19 @@ def clamp_valve(cmd, lo, hi) -> np.ndarray:
     neutral = np.clip(np.zeros_like(c), lo_a, hi_a)
     c = np.where(np.isfinite(c), c, neutral)
     return np.clip(c, lo_a, hi_a)
+
+
+def valve_bounds(out_min, out_max, max_pa) -> tuple[np.ndarray, np.ndarray]:
+    """Per-muscle valve command bounds ``(lo, hi)`` of the PAM driver, Pa.
+
+    ``hi = min(out_max, max_pa)``: no valve command above a muscle's limit. A valve whose
+    command is the pressure it establishes (docs/VALVE_IO.md) then cannot fill the muscle
+    above ``max_pa`` whatever the controller does (its lag and play follow the command from
+    below), so the closed loop may overshoot a target but never the limit. ``lo = out_min``.
+    Use ``hi`` as the PID's own ``out_max`` too (conditional integration: no windup).
+    """
+    hi = np.minimum(np.asarray(out_max, dtype=float), _as_vector(max_pa, 'max_pa', None))
+    lo = np.full(hi.shape, float(out_min))
+    if np.any(lo > hi):
+        raise ValueError('valve bounds: out_min above a muscle limit')
+    return lo, hi

@@ -11,6 +11,11 @@ States of :class:`SafetySupervisor` (:class:`SafetyState`):
   through the limiter (so the rate limit and [min, max] still hold).
 - ``SAFE``: the ramp is finished and the command equals ``safe_pa``; waiting for recovery.
 - ``ESTOP``: the e-stop is latched; same ramp to safe; left only through :meth:`reset_estop`.
+  An overpressure trip vents: the ramp is skipped and the command falls to ``safe_pa`` at the
+  limiter's rate limit.
+
+:attr:`SafetySupervisor.state_since` says since when (``now`` of the tick) the state holds, so
+a node can report how long it has sat in a fault.
 """
 from __future__ import annotations
 
@@ -84,8 +89,11 @@ class SafetySupervisor:
         ramp_time_s: duration of the linear ramp to the safe pressure, s (> 0). The rate limit
             may make it slower: the time to safe is ``max(ramp_time_s, |p - safe| / max_rate)``.
         recover_hold_s: faults must be absent this long (s, >= 0) before ``OK`` resumes.
-        overpressure_pa: optional per-muscle (or scalar) measured-pressure ceiling, Pa; a
-            measurement above it latches the e-stop (reason ``overpressure``).
+        overpressure_pa: optional per-muscle (or scalar) measured-pressure ceiling, Pa;
+            ``overpressure_samples`` consecutive measurements above it (of one muscle) latch the
+            e-stop (reason ``overpressure``) and vent (no ramp: down at the rate limit).
+        overpressure_samples: consecutive samples above the ceiling that trip (>= 1; 1: any
+            single sample; more rides through isolated sensor spikes).
 
     Fault sources: stale reference, stale measured pressures, tracking lost
     (:meth:`set_tracking`), e-stop latched (:meth:`trigger_estop` or overpressure). All but the
@@ -94,7 +102,7 @@ class SafetySupervisor:
 
     def __init__(self, limiter: PressureLimiter, reference_timeout_s: float,
                  state_timeout_s: float, ramp_time_s: float, recover_hold_s: float = 0.0,
-                 overpressure_pa=None) -> None:
+                 overpressure_pa=None, overpressure_samples: int = 1) -> None:
         if not (_finite(ramp_time_s) and ramp_time_s > 0):
             raise ValueError(f'ramp_time_s must be finite and > 0, got {ramp_time_s!r}')
         if not (_finite(recover_hold_s) and recover_hold_s >= 0):
@@ -111,6 +119,13 @@ class SafetySupervisor:
             if not np.all(np.isfinite(op)):
                 raise ValueError('overpressure_pa must be finite')
             self.overpressure_pa = op
+        if not (isinstance(overpressure_samples, int) and overpressure_samples >= 1):
+            raise ValueError(f'overpressure_samples must be an int >= 1, got '
+                             f'{overpressure_samples!r}')
+        self.overpressure_samples = overpressure_samples
+        self._over_count = np.zeros(limiter.n, dtype=int)
+        self._vent = False          # overpressure: skip the ramp
+        self.state_since: float | None = None
         self._tracking_ok = True
         self._overpressure_now = False
         self._estop_reason: str | None = None
@@ -137,10 +152,13 @@ class SafetySupervisor:
             if p.size != self.limiter.n or not np.all(np.isfinite(p)):
                 return False
             if self.overpressure_pa is not None:
-                over = np.flatnonzero(p > self.overpressure_pa)
-                self._overpressure_now = bool(over.size)
+                above = p > self.overpressure_pa
+                self._over_count = np.where(above, self._over_count + 1, 0)
+                over = np.flatnonzero(self._over_count >= self.overpressure_samples)
+                self._overpressure_now = bool(np.any(above))
                 if over.size:
                     self.trigger_estop(f'overpressure at muscle indices {over.tolist()}')
+                    self._vent = True
         self.measured.feed(now)
         return True
 
@@ -168,7 +186,9 @@ class SafetySupervisor:
             return False, 'cannot reset e-stop: ' + '; '.join(faults)
         reason = self._estop_reason
         self._estop_reason = None
+        self._vent = False
         self._clear_since = None
+        self.state_since = None      # the next tick starts the clock of the new state
         self._state = (SafetyState.SAFE if np.allclose(self.limiter.output, self.limiter.safe_pa,
                                                        rtol=0.0, atol=1e-6)
                        else SafetyState.RAMP_TO_SAFE)
@@ -235,6 +255,7 @@ class SafetySupervisor:
         if now_ok:
             self._last_now = float(now)
         t = self._last_now  # latest finite time, or None
+        before = self._state
 
         faulted = bool(self.faults(now))
         if faulted:
@@ -252,12 +273,14 @@ class SafetySupervisor:
 
         if self._state is SafetyState.OK and not faulted:
             ref = self.limiter.output if reference is None else reference
-            return self.limiter.apply(ref, dt), self._state
+            out = self.limiter.apply(ref, dt)
+            self._mark(before, t)
+            return out, self._state
 
         if self._ramp_t0 is None or (t is not None and t < self._ramp_t0):
             self._start_ramp(t)   # clock went back: restart from here, never back towards p0
-        frac = 0.0
-        if t is not None and self._ramp_t0 is not None:
+        frac = 1.0 if self._vent else 0.0
+        if t is not None and self._ramp_t0 is not None and not self._vent:
             frac = min(1.0, max(0.0, (t - self._ramp_t0) / self.ramp_time_s))
         safe = self.limiter.safe_pa
         ramp_target = self._ramp_from + (safe - self._ramp_from) * frac
@@ -270,7 +293,18 @@ class SafetySupervisor:
             self._state = SafetyState.SAFE
         else:
             self._state = SafetyState.RAMP_TO_SAFE
+        self._mark(before, t)
         return out, self._state
+
+    def _mark(self, before: SafetyState, t: float | None) -> None:
+        if self._state is not before or self.state_since is None:
+            self.state_since = t
+
+    def state_age(self, now: float) -> float:
+        """Seconds the current state has held at ``now`` (0 before the first tick)."""
+        if self.state_since is None or not _finite(now):
+            return 0.0
+        return max(0.0, float(now) - self.state_since)
 
     def _start_ramp(self, t: float | None) -> None:
         self._ramp_t0 = t

@@ -26,8 +26,6 @@ SPEC = NodeSpec('pam_driver', MUSCLE_PARAMS + (
     P('out_max', 'float', 700000.0, 'highest valve command', 'Pa', read_only=True),
     P('i_limit', 'float', 300000.0, 'integral term bound', 'Pa', 0.0, read_only=True),
     P('kff', 'float', 1.0, 'reference feed-forward (1 for a pressure valve)', read_only=True),
-    P('valve_headroom_pa', 'float', 30000.0, 'valve command may exceed max_pressure_pa by this '
-      'much (PID authority near the limit)', 'Pa', 0.0, 1e6, read_only=True),
     P('state_rate_hz', 'float', 100.0, '/pam/state rate', 'Hz', 1.0, 1000.0, read_only=True),
     P('reference_timeout_s', 'float', 0.3, 'reference stale after (3 missed references at '
       '10 Hz)', 's', 0.01, 10.0, dynamic=True),
@@ -37,8 +35,17 @@ SPEC = NodeSpec('pam_driver', MUSCLE_PARAMS + (
     P('ramp_time_s', 'float', 1.0, 'ramp to safe pressure', 's', 0.01, 60.0, dynamic=True),
     P('recover_hold_s', 'float', 0.5, 'fault-free time before following again', 's', 0.0,
       60.0, dynamic=True),
-    P('overpressure_margin_pa', 'float', 60000.0, 'measured > max_pressure_pa + this latches '
-      'the e-stop', 'Pa', 0.0, 1e6, read_only=True),
+    P('overpressure_margin_pa', 'float', 5000.0, 'measured > max_pressure_pa + this (about 6 '
+      'sigma of the sensor noise) for overpressure_samples samples latches the e-stop and vents',
+      'Pa', 0.0, 1e6, read_only=True),
+    P('overpressure_samples', 'int', 3, 'consecutive measurements above the overpressure '
+      'ceiling that trip (rides through single sensor spikes)', '', 1, 1000, read_only=True),
+    P('device_timeout_s', 'float', 0.1, 'device-side command watchdog armed at configure '
+      '(ValveIO.set_command_timeout): the board goes safe after this long without a valve '
+      'command', 's', 0.005, 1.0, read_only=True),
+    P('reference_resubscribe_s', 'float', 2.0, 'while active, a reference stale this long with a '
+      'publisher on the topic: destroy and recreate the subscription (once per this period)',
+      's', 0.1, 600.0, read_only=True),
     P('sensor_min_pa', 'float', -50000.0, 'measurements below are invalid (dropped)', 'Pa',
       read_only=True),
     P('sensor_max_pa', 'float', 1.0e6, 'measurements above are invalid (dropped)', 'Pa',

@@ -38,8 +38,9 @@ PLANT_FIELDS = tuple(p.name for p in _PLANT)
 SPEC = NodeSpec('sim_plant', MUSCLE_PARAMS + _PLANT + (
     P('initial_pressure', 'str', 'rest', 'muscle pressures at start', choices=INITIAL,
       read_only=True),
-    P('command_timeout_s', 'float', 0.05, 'valve commands reported stale after this (the '
-      'valves hold)', 's', 0.001, 60.0, dynamic=True),
+    P('command_timeout_s', 'float', 0.1, 'device-side watchdog: no valid valve command this '
+      'long (after the first) -> the valves vent to rest, reported in /diagnostics', 's', 0.001,
+      1.0, dynamic=True),
     P('command_max_rate_hz', 'float', 1500.0, 'flood guard on /pam/valve_command (3x the '
       '500 Hz stream)', 'Hz', 1.0, 1e5, read_only=True),
     P('max_future_s', 'float', 0.05, 'drop commands stamped further ahead than this', 's', 0.0,

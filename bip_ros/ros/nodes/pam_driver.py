@@ -9,7 +9,9 @@ Every tick of a dedicated deadline thread (:class:`bip_ros.control.loop.Deadline
    safe (rest) pressure when the reference or the measurements are stale or the e-stop is
    latched;
 3. PID on the measured time step (feed-forward only while the measurements are stale);
-4. ``clamp_valve`` to ``[out_min, min(out_max, max_pa + valve_headroom_pa)]`` per muscle;
+4. ``clamp_valve`` to ``[out_min, min(out_max, max_pa)]`` per muscle (the PID's own output
+   bound, so its integral does not wind up against the clamp): no valve command above a
+   muscle's limit, so the muscle pressure cannot overshoot it (docs/SAFETY.md);
 5. write: ``/pam/valve_command`` (``sim``) or ``ValveIO.write_valves`` (``internal``/``hardware``).
 
 ``/pam/state`` (measured Pa) is published by the loop at ``state_rate_hz``. Services ``~/estop``
@@ -22,9 +24,11 @@ active, as ``ros2 run`` and the launch file do):
 - constructor: parameters only; nothing is opened, no loop, ``/diagnostics`` says
   ``unconfigured``.
 - configure: builds the safety chain and the PID, opens the ValveIO (``internal``,
-  ``hardware``) or subscribes ``/pam/sensor`` (``sim``), and checks that the sensors deliver
-  a valid measurement within ``configure_timeout_s`` (refused otherwise: device vented and
-  closed). No valve is commanded.
+  ``hardware``) and arms its device-side command watchdog (``device_timeout_s``,
+  ``ValveIO.set_command_timeout``; a device without one is a WARN in ``/diagnostics``) or
+  subscribes ``/pam/sensor`` (``sim``; sim_plant's own ``command_timeout_s`` vents), and
+  checks that the sensors deliver a valid measurement within ``configure_timeout_s`` (refused
+  otherwise: device vented and closed). No valve is commanded.
 - activate: subscribes ``/pam/reference`` and starts the 500 Hz loop (the command starts at
   the measured pressures and follows the reference once it is fresh for ``recover_hold_s``).
 - deactivate: drops ``/pam/reference`` (the reference is stale at once, so the supervisor
@@ -38,6 +42,14 @@ active, as ``ros2 run`` and the launch file do):
   ``vent()`` and ``close()`` on the ValveIO, and destroys the topics and services.
 - an exception in any transition (and ``on_error``) ends in that same safe state, vented and
   closed, unconfigured.
+
+``use_sim_time`` is refused (start-up: exit 2; run time: refused with the reason), see
+:mod:`bip_ros.ros.clock_guard`. ``/diagnostics`` reports every fault the driver sits in with
+how long (``safe for 12.3 s: reference stale ...``); ERROR for a latched e-stop or a control
+loop that stopped ticking, WARN for the others. While active, a reference stale for
+``reference_resubscribe_s`` with a publisher on the topic makes the driver destroy and
+recreate its subscription (at most once a period); with no publisher it says it cannot
+recover (nothing to follow).
 """
 from __future__ import annotations
 
@@ -50,10 +62,11 @@ from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.publisher import Publisher
 from rclpy.service import Service
+from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from bip_ros.control.limits import PressureLimiter, clamp_valve
+from bip_ros.control.limits import PressureLimiter, clamp_valve, valve_bounds
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.pid import PidController
 from bip_ros.control.validation import StampChecker, ValidationError, check_vector
@@ -61,6 +74,7 @@ from bip_ros.control.valve_io import ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetyState, SafetySupervisor
 from bip_ros.params import ConfigError
 from bip_ros.params.nodes.pam_driver import SPEC
+from bip_ros.ros.clock_guard import refuse_time_source
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, inputs_status
@@ -96,6 +110,7 @@ class PamDriver(LifecycleNode):
     def __init__(self, valve_io: ValveIO | None = None, **kwargs) -> None:
         super().__init__('pam_driver', **kwargs)
         self.p = p = declare_params(self, SPEC, self._apply_params)
+        refuse_time_source(self)
         self.muscles = m = muscle_set(p)
         for lo_name, hi_name in (('out_min', 'out_max'), ('sensor_min_pa', 'sensor_max_pa')):
             require(p[lo_name] < p[hi_name], f"parameters '{lo_name}' < '{hi_name}' required "
@@ -130,6 +145,11 @@ class PamDriver(LifecycleNode):
         self.diagnostics.add('control loop', self._diag_loop)
         self.diagnostics.add('safety', self._diag_safety)
         self.diagnostics.add('inputs', self._diag_inputs)
+        self.diagnostics.add('device watchdog', self._diag_device)
+        self.device_watchdog = 'not configured'
+        self.resubscribed = 0
+        self.reference_link = 'not active'
+        self._resub_t: float | None = None
 
     def _reset_shared_state(self) -> None:
         self._ref: np.ndarray | None = None
@@ -220,17 +240,18 @@ class PamDriver(LifecycleNode):
                                            max_dt_s=max(0.05, 2.0 / p['rate_hz']))
             self.supervisor = SafetySupervisor(
                 self.limiter, p['reference_timeout_s'], p['state_timeout_s'], p['ramp_time_s'],
-                p['recover_hold_s'], overpressure_pa=m.max_pa + p['overpressure_margin_pa'])
-            self.pid = PidController(p['kp'], p['ki'], p['kd'], p['out_min'], p['out_max'],
+                p['recover_hold_s'], overpressure_pa=m.max_pa + p['overpressure_margin_pa'],
+                overpressure_samples=int(p['overpressure_samples']))
+            self.valve_lo, self.valve_hi = valve_bounds(p['out_min'], p['out_max'], m.max_pa)
+            self.pid = PidController(p['kp'], p['ki'], p['kd'], p['out_min'], self.valve_hi,
                                      p['i_limit'], kff=p['kff'], n=m.n)
         except ValueError as exc:
             raise StartupError(f'pam_driver: {exc}') from None
-        self.valve_lo = np.full(m.n, p['out_min'])
-        self.valve_hi = np.minimum(p['out_max'], m.max_pa + p['valve_headroom_pa'])
         with self._lock:
             self._reset_shared_state()
         self.valve_io = self._open_valve_io()
         self._io_open = self.valve_io is not None
+        self._arm_device_watchdog()
         ros = self._ros
         ros['state_pub'] = self.create_publisher(JointState, '/pam/state', SENSOR_QOS)
         if self.backend == 'sim' or p['publish_valve_command']:
@@ -276,6 +297,25 @@ class PamDriver(LifecycleNode):
                 raise StartupError(f'internal plant: {exc}') from None
         return None
 
+    def _arm_device_watchdog(self) -> None:
+        """Arm the ValveIO's own command timeout (the board vents when this driver dies)."""
+        if self.valve_io is None:
+            self.device_watchdog = ('sim backend: sim_plant vents after its command_timeout_s')
+            return
+        timeout = float(self.p['device_timeout_s'])
+        try:
+            armed = bool(self.valve_io.set_command_timeout(timeout))
+        except ValveIOError as exc:
+            raise StartupError(f'valve_io set_command_timeout({timeout:g}) failed: {exc}') \
+                from None
+        name = type(self.valve_io).__name__
+        if armed:
+            self.device_watchdog = f'armed: {name} goes safe after {timeout:g} s without commands'
+        else:
+            self.device_watchdog = (f'not supported by {name}: if this driver dies the valves '
+                                    'keep their last command')
+            self.get_logger().warning(f'device watchdog {self.device_watchdog}')
+
     def _check_sensors(self) -> None:
         """Wait (at most ``configure_timeout_s``) for one valid pressure measurement."""
         timeout = float(self.p['configure_timeout_s'])
@@ -308,18 +348,60 @@ class PamDriver(LifecycleNode):
         with self._lock:
             self._ref = None
             self.supervisor.reference.reset()     # follow only references from now on
+        self._subscribe_reference()
+        self._resub_t = time.monotonic()
+        self.reference_link = 'subscribed'
+        if 'link_timer' not in self._ros:
+            self._ros['link_timer'] = self.create_timer(
+                max(0.05, self.p['reference_resubscribe_s'] / 4.0), self._check_reference_link)
+        if not self.loop.running:
+            self.loop.start()
+
+    def _subscribe_reference(self) -> None:
         self.reference_input = self.inputs.subscribe(
             JointState, '/pam/reference', RELIABLE_QOS, validate=self._check_reference,
             deliver=self._take_reference, max_rate_hz=self.p['reference_max_rate_hz'], burst=5,
             flood_text='above reference_max_rate_hz')
         self._ros['reference_sub'] = self.reference_input.subscription
-        if not self.loop.running:
-            self.loop.start()
+
+    def _check_reference_link(self) -> None:
+        """Active and the reference stale for ``reference_resubscribe_s``: if someone
+        publishes, destroy and recreate the subscription (a reliable subscription that
+        stopped delivering after a stall); if nobody does, say so. At most once a period."""
+        if self.lifecycle_state != 'active' or 'reference_sub' not in self._ros:
+            return
+        now, period = time.monotonic(), float(self.p['reference_resubscribe_s'])
+        with self._lock:
+            age = self.supervisor.reference.age(now)
+        if age <= period:
+            self.reference_link = 'ok'
+            return
+        if self._resub_t is not None and now - self._resub_t < period:
+            return
+        sub = self._ros['reference_sub']
+        topic = sub.topic_name
+        publishers = self.count_publishers(topic)
+        self._resub_t = now
+        if publishers == 0:
+            self.reference_link = (f'cannot recover: no publisher on {topic} (stale '
+                                   f'{age:.1f} s)')
+            return
+        self._ros.pop('reference_sub')
+        self.destroy_subscription(sub)
+        self._subscribe_reference()
+        self.resubscribed += 1
+        self.reference_link = (f'resubscribed {topic} ({self.resubscribed}x) after {age:.1f} s '
+                               f'stale with {publishers} publisher(s)')
+        self.get_logger().warning(self.reference_link)
 
     def _deactivate(self) -> None:
         sub = self._ros.pop('reference_sub', None)
         if sub is not None:
             self.destroy_subscription(sub)
+        timer = self._ros.pop('link_timer', None)
+        if timer is not None:
+            self.destroy_timer(timer)
+        self.reference_link = 'not active'
         with self._lock:
             self._ref = None
             self.supervisor.reference.reset()     # stale now: the supervisor ramps to safe
@@ -360,6 +442,7 @@ class PamDriver(LifecycleNode):
         for entity in self._ros.values():
             destroy = (self.destroy_publisher if isinstance(entity, Publisher) else
                        self.destroy_service if isinstance(entity, Service) else
+                       self.destroy_timer if isinstance(entity, Timer) else
                        self.destroy_subscription)
             try:
                 destroy(entity)
@@ -502,6 +585,11 @@ class PamDriver(LifecycleNode):
         level = Diagnostics.OK
         if s['rate_hz'] < 0.9 * self.p['rate_hz'] or s['errors']:
             level = Diagnostics.WARN
+        last = self.loop.stats.t_last
+        silent = time.monotonic() - last if last is not None else 0.0
+        if silent > 20.0 / self.p['rate_hz']:
+            return Diagnostics.ERROR, f'not ticking for {silent:.1f} s', {
+                **s, 'valve_commands_sent': self.valve_commands_sent}
         return level, f'{s["rate_hz"]:.1f} Hz', {**s, 'valve_commands_sent':
                                                   self.valve_commands_sent}
 
@@ -512,14 +600,29 @@ class PamDriver(LifecycleNode):
         with self._lock:
             state = self.supervisor.state
             faults = self.supervisor.faults(now)
+            held = self.supervisor.state_age(now)
             c = self.limiter.counters
             vals = {'state': state.value, 'faults': '; '.join(faults) or 'none',
                     'clamp_hits': c.clamp_hits, 'rate_hits': c.rate_hits,
                     'nonfinite_hits': c.nonfinite_hits, 'shape_hits': c.shape_hits,
-                    'dt_hits': c.dt_hits, 'time_to_safe_bound_s': self.time_to_safe_bound_s()}
+                    'dt_hits': c.dt_hits, 'time_to_safe_bound_s': self.time_to_safe_bound_s(),
+                    'state_for_s': round(held, 3), 'reference_link': self.reference_link,
+                    'resubscribed': self.resubscribed}
         level = {SafetyState.OK: Diagnostics.OK, SafetyState.ESTOP: Diagnostics.ERROR}.get(
             state, Diagnostics.WARN)
-        return level, state.value, vals
+        if faults and level is Diagnostics.OK:
+            level = Diagnostics.WARN        # a fault in its first tick, before the state moved
+        text = state.value
+        if faults:
+            text = f'{state.value} for {held:.1f} s: ' + '; '.join(faults)
+        if self.reference_link.startswith(('cannot', 'resubscribed')):
+            text += f' ({self.reference_link})'
+        return level, text, vals
+
+    def _diag_device(self):
+        level = (Diagnostics.OK if self.device_watchdog.startswith(('armed', 'sim backend'))
+                 else Diagnostics.WARN)
+        return level, self.device_watchdog, {'device_timeout_s': self.p['device_timeout_s']}
 
     def _diag_inputs(self):
         return inputs_status(self.inputs)

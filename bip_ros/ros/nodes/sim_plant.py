@@ -4,11 +4,14 @@ Subscribes ``/pam/valve_command`` (JointState, Pa), steps :class:`bip_ros.sim.pl
 with the measured time step on the latest valid command and publishes the noisy measurement
 on ``/pam/sensor`` every tick.
 
-Stale valve commands: a real proportional valve holds its last set point when its master
-stops talking, so the simulated valves **hold the last valid command** (initially the
-initial pressure); staleness (no valid command for ``command_timeout_s``) is only reported in
-``/diagnostics`` (the driver's own watchdogs handle safety). Invalid commands (names, lengths,
-NaN/inf, out of [0, supply]) are dropped and counted.
+Stale valve commands: the simulated valve terminal has a device-side watchdog
+(:class:`bip_ros.control.valve_io.CommandTimeout`), as fieldbus valve terminals do: once the
+first valid command arrived, no valid command for ``command_timeout_s`` (the driver died,
+froze or lost the network) makes the valves **vent to the rest pressure** by themselves; it is
+logged and reported in ``/diagnostics`` (WARN) and the next valid command takes over again.
+Before the first command the valves hold the initial pressure. Invalid commands (names,
+lengths, NaN/inf, out of [0, supply]) are dropped, counted, and do not feed the watchdog.
+``use_sim_time`` is refused (the plant steps on the monotonic clock).
 
 The plant dynamics are parameters of this node too (``bip_ros.params.nodes.sim_plant``;
 shipped in ``config/plant.yaml``, with their sources), so ``-p dead_time_s:=0.02`` works;
@@ -27,6 +30,8 @@ from bip_ros.params import ConfigError
 from bip_ros.params.nodes.sim_plant import SPEC
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.validation import StampChecker
+from bip_ros.control.valve_io import CommandTimeout
+from bip_ros.ros.clock_guard import refuse_time_source
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics
@@ -40,6 +45,7 @@ class SimPlant(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('sim_plant', **kwargs)
         self.p = p = declare_params(self, SPEC, self._apply_params)
+        refuse_time_source(self)
         self.muscles = m = muscle_set(p)
         try:
             self.params_ = PlantParams.from_params(p)
@@ -52,8 +58,8 @@ class SimPlant(Node):
         period = p['diagnostics_period_s']
         p0 = {'rest': m.rest_pa, 'zero': np.zeros(m.n), 'min': m.min_pa}[initial]
         self.plant = PamPlant(self.params_, n=m.n, p0=p0)
-        self._cmd = np.asarray(p0, dtype=float).copy()
-        self._cmd_t: float | None = None
+        self.watchdog = CommandTimeout(m.rest_pa, p0, self.command_timeout_s)
+        self._vents_logged = 0
         self._lock = threading.Lock()
         self.drops = DropLog(self)
         self.inputs = InputSet(self, self.drops)
@@ -77,6 +83,8 @@ class SimPlant(Node):
         """command_timeout_s: used from the next tick."""
         if 'command_timeout_s' in changed:
             self.command_timeout_s = changed['command_timeout_s']
+            with self._lock:
+                self.watchdog.set_timeout(self.command_timeout_s)
 
     @property
     def commands_received(self) -> int:
@@ -91,15 +99,20 @@ class SimPlant(Node):
 
     def _take_command(self, vals: np.ndarray) -> None:
         with self._lock:
-            self._cmd = vals
-            self._cmd_t = time.monotonic()
+            self.watchdog.feed(time.monotonic(), vals)
 
     def _tick(self, now: float, dt: float) -> None:
         with self._lock:
-            cmd = self._cmd
-            if self._cmd_t is None or now - self._cmd_t > self.command_timeout_s:
+            cmd = self.watchdog.command(now)
+            if self.watchdog.age(now) > self.command_timeout_s:
                 self.stale_ticks += 1
+            vents = self.watchdog.timeouts
         meas = self.plant.step(cmd, min(dt, 0.05))
+        if vents != self._vents_logged:
+            self._vents_logged = vents
+            self.get_logger().warning(
+                f'no valid valve command for {self.command_timeout_s:g} s: valves vented to '
+                f'rest (device watchdog, {vents}x)')
         if self._closed:
             return
         try:
@@ -112,12 +125,19 @@ class SimPlant(Node):
         s = self.loop.stats.summary()
         now = time.monotonic()
         with self._lock:
-            age = float('inf') if self._cmd_t is None else now - self._cmd_t
+            age = self.watchdog.age(now)
+            vented, vents = self.watchdog.timed_out, self.watchdog.timeouts
         stale = age > self.command_timeout_s
-        vals = {**s, 'command_age_s': age, 'stale_ticks': self.stale_ticks}
+        vals = {**s, 'command_age_s': age, 'stale_ticks': self.stale_ticks,
+                'watchdog_vents': vents, 'command_timeout_s': self.command_timeout_s}
         level = Diagnostics.WARN if stale or s['errors'] else Diagnostics.OK
-        return level, ('valve commands stale (valves hold)' if stale else
-                       f'{s["rate_hz"]:.1f} Hz'), vals
+        if vented:
+            text = f'valve commands stale for {age:.1f} s: vented to rest (device watchdog)'
+        elif stale:
+            text = 'no valve command yet (valves hold the initial pressure)'
+        else:
+            text = f'{s["rate_hz"]:.1f} Hz'
+        return level, text, vals
 
     def close(self) -> None:
         self._closed = True
