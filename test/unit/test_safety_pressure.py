@@ -280,3 +280,26 @@ def test_loopback_valve_io_vents_when_the_driver_stops_writing():
     TABLE.append(f'internal backend, driver loop frozen at max | 0 | {took:.3f}')
     assert io.watchdog.timeouts == 1
     assert took <= 0.5
+
+
+def test_supervisor_says_how_long_it_has_sat_in_a_state():
+    m = MUSCLES
+    lim = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s, m.rest_pa)
+    sup = SafetySupervisor(lim, 0.3, 0.1, 0.5, 0.0, overpressure_pa=m.max_pa + 5e3,
+                           overpressure_samples=3)
+    for k in range(100):                   # no reference: SAFE from the first tick on
+        sup.feed_state(k * DT, m.rest_pa)
+        sup.target(None, k * DT)
+    assert sup.state is SafetyState.SAFE and sup.state_age(99 * DT) == pytest.approx(99 * DT)
+    spike = m.rest_pa.copy()
+    spike[0] = m.max_pa[0] + 10e3
+    for _ in range(2):                     # two spikes: ridden through
+        sup.feed_state(0.2, spike)
+    sup.feed_state(0.2, m.rest_pa)
+    assert not sup.estop_latched
+    for _ in range(3):                     # three in a row: latched, state clock restarts
+        sup.feed_state(0.2, spike)
+    sup.target(None, 0.21)
+    assert sup.state is SafetyState.ESTOP and sup.state_age(0.31) == pytest.approx(0.1)
+    with pytest.raises(ValueError, match='overpressure_samples'):
+        SafetySupervisor(lim, 0.3, 0.1, 0.5, overpressure_samples=0)

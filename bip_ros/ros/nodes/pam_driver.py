@@ -501,7 +501,18 @@ class PamDriver(LifecycleNode):
         self.get_logger().warning('e-stop latched (service)')
         response.success = True
         response.message = 'e-stop latched; ramping to safe pressure'
+        silent = self._loop_silent_s()
+        if silent > 0.0:
+            response.message = (f'e-stop latched, but the control loop has not ticked for '
+                                f'{silent:.1f} s: only the device watchdog acts')
         return response
+
+    def _loop_silent_s(self) -> float:
+        """Seconds the control loop has not ticked beyond 20 periods (0.0 when it ticks)."""
+        if self.loop is None or self.loop.stats.t_last is None:
+            return 0.0
+        silent = time.monotonic() - self.loop.stats.t_last
+        return silent if silent > 20.0 / self.p['rate_hz'] else 0.0
 
     def _on_reset_estop(self, request, response):
         with self._lock:
@@ -585,9 +596,8 @@ class PamDriver(LifecycleNode):
         level = Diagnostics.OK
         if s['rate_hz'] < 0.9 * self.p['rate_hz'] or s['errors']:
             level = Diagnostics.WARN
-        last = self.loop.stats.t_last
-        silent = time.monotonic() - last if last is not None else 0.0
-        if silent > 20.0 / self.p['rate_hz']:
+        silent = self._loop_silent_s()
+        if silent > 0.0:
             return Diagnostics.ERROR, f'not ticking for {silent:.1f} s', {
                 **s, 'valve_commands_sent': self.valve_commands_sent}
         return level, f'{s["rate_hz"]:.1f} Hz', {**s, 'valve_commands_sent':
