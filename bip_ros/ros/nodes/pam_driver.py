@@ -533,6 +533,10 @@ class PamDriver(LifecycleNode):
         if self.valve_io is not None:
             self._read_device(now)
         with self._lock:
+            # read the clock under the lock: a reference or measurement fed by a callback
+            # after the loop woke up would otherwise be "from the future" (negative age, read
+            # as stale: a spurious trip on a loaded machine)
+            now = time.monotonic()
             meas = self._meas
             if meas is None:
                 return          # nothing measured yet: send nothing
