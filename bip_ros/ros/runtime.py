@@ -2,10 +2,12 @@
 (:func:`bring_up`) and the executor they spin on."""
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
 import threading
+from pathlib import Path
 from typing import Callable, Iterable
 
 import rclpy
@@ -70,27 +72,64 @@ def bring_up(node: Node) -> bool:
     return True
 
 
-def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int:
+def _logger_name(make_node: Callable[[], Node]) -> str:
+    """The name to log under before a node exists: the node module's name (``bip_node`` for
+    ``bip_ros.ros.nodes.bip_node.BipNode``), else rclpy's default."""
+    module = getattr(make_node, '__module__', '') or ''
+    if module == '__main__':        # python -m bip_ros.ros.nodes.<node>
+        spec = getattr(sys.modules.get('__main__'), '__spec__', None)
+        module = getattr(spec, 'name', '') or ''
+    if module.startswith('bip_ros.ros.nodes.'):
+        return module.rsplit('.', 1)[-1]
+    return Path(sys.argv[0]).stem if sys.argv and sys.argv[0] else 'bip_ros'
+
+
+def _log_error(node: Node | None, name: str, message: str) -> None:
+    """One error line through rcutils: the node's logger (also on ``/rosout``) when the node
+    exists, else the logger of ``name``."""
+    import rclpy.logging
+
+    try:
+        logger = node.get_logger() if node is not None else rclpy.logging.get_logger(name)
+        logger.error(message)
+    except Exception:  # noqa: BLE001 - logging must not hide the error itself
+        print(f'[ERROR] [{name}]: {message}', file=sys.stderr)
+
+
+def _ignore_signals() -> dict:
+    """SIGINT and SIGTERM ignored from here on; returns the previous handlers (empty when not
+    on the main thread, where Python allows no handler: tests)."""
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, signal.SIG_IGN)
+        except ValueError:
+            pass
+    return previous
+
+
+def run(make_node: Callable[[], Node], args: Iterable[str] | None = None, *,
+        restore_signals: bool = False) -> int:
     """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
 
     rclpy's own signal handler would invalidate the context on SIGINT before ``close()``
     runs; here SIGINT and SIGTERM only set a flag that ends the spin loop, so
     ``close()`` runs with a live context (the driver ramps to safe and vents there), then
-    the node is destroyed and rclpy shut down. A lifecycle node with ``autostart`` is brought
-    to active (:func:`bring_up`) before spinning. A command line that rcl refuses (an
-    unparseable ``--params-file``), a :class:`StartupError` and a failed start-up transition
-    give one line and exit 2.
+    the node and the executor are destroyed and rclpy shut down. From the first signal on,
+    further SIGINT / SIGTERM are ignored (a double Ctrl-C, or ``ros2 launch`` forwarding a
+    second SIGINT after the process group's, must not abort the close: a KeyboardInterrupt
+    inside a pybind11 call terminates the process). They stay ignored when ``run`` returns
+    (the process is ending); ``restore_signals`` puts the previous handlers back (a caller
+    that goes on). A lifecycle node with ``autostart`` is brought to active
+    (:func:`bring_up`) before spinning. A command line that rcl refuses (an unparseable
+    ``--params-file``), a :class:`StartupError` and a failed start-up transition give one
+    line through rcutils (the node's logger, or the node module's name before the node
+    exists) and exit 2.
     """
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.signals import SignalHandlerOptions
 
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except RCLError as exc:
-        line = str(exc).splitlines()[0] if str(exc) else 'rcl initialisation failed'
-        print(f'[ERROR] {line}', file=sys.stderr)
-        return 2
-
+    name = _logger_name(make_node)
     stop = threading.Event()
 
     def _interrupt(signum, frame):
@@ -104,7 +143,14 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
             previous[sig] = signal.signal(sig, _interrupt)
         except ValueError:          # not the main thread (tests): keep the defaults
             pass
-    node = None
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        line = str(exc).splitlines()[0] if str(exc) else 'rcl initialisation failed'
+        _log_error(None, name, line)
+        _restore(previous, restore_signals)
+        return 2
+    node = executor = None
     code = 0
     try:
         node = make_node()
@@ -117,22 +163,42 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None) -> int
             executor.spin_once(timeout_sec=0.2)
     except StartupError as exc:
         if not getattr(exc, 'logged', False):
-            print(f'[ERROR] {exc}', file=sys.stderr)
+            _log_error(node, name, str(exc))
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for sig in previous:        # a second Ctrl-C during close() must not abort it
-            signal.signal(sig, signal.SIG_IGN)
-        if node is not None:
-            close = getattr(node, 'close', None)
-            if callable(close):
-                try:
-                    close()
-                except Exception as exc:  # noqa: BLE001 - still shut down
-                    print(f'[WARN] close failed: {exc}', file=sys.stderr)
-            node.destroy_node()
+        _ignore_signals()           # a second Ctrl-C during close() must not abort it
+        _close(node, executor)
         rclpy.try_shutdown()
+        _restore(previous, restore_signals)
+    return code
+
+
+def _close(node: Node | None, executor) -> None:
+    """``node.close()`` (when it has one), then the executor and the node destroyed while the
+    context is still valid."""
+    if node is not None:
+        close = getattr(node, 'close', None)
+        if callable(close):
+            try:
+                close()
+            except Exception as exc:  # noqa: BLE001 - still shut down
+                node.get_logger().warning(f'close failed: {exc}')
+    if executor is not None:
+        try:
+            executor.shutdown(timeout_sec=1.0)
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
+    if node is not None:
+        node.destroy_node()
+    del executor
+    gc.collect()                    # the C++ executor and entities go now, signals ignored
+
+
+def _restore(previous: dict, restore: bool) -> None:
+    if restore:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    return code
+    else:
+        _ignore_signals()

@@ -129,3 +129,18 @@ def _subst(arg, files):
     for name, path in files.items():
         arg = arg.replace('{' + name + '}', path)
     return arg
+
+
+@pytest.mark.parametrize('module,args', [
+    ('pam_driver', ['-p', 'rate_hz:=-5.0']),           # refused by the spec in the constructor
+    ('pam_driver', ['--params-file', '{unparseable}']),  # refused by rcl before any node
+    ('bip_node', ['-p', 'model_path:=/nonexistent/model.npz']),  # configure fails
+])
+def test_startup_errors_are_logged_through_rcutils_under_the_node_name(tmp_path, module, args):
+    """The one line is an rcutils log line (``[ERROR] [stamp] [<node>]: ...``), not a bare
+    print: the node name is in it (and, once the node exists, it goes to /rosout too)."""
+    (tmp_path / 'unparseable.yaml').write_text('pam_driver:\n  ros__parameters:\n   kp: [\n')
+    res = _run(module, *[a.format(unparseable=tmp_path / 'unparseable.yaml') for a in args])
+    ours = [ln for ln in res.stderr.splitlines() if ln.startswith('[ERROR] ') and '[rcl]' not in ln]
+    assert res.returncode == 2, res.stderr
+    assert len(ours) == 1 and f'] [{module}]: ' in ours[0], ours
