@@ -5,7 +5,7 @@ recorder:
   ros__parameters:
     out_dir: recordings          # bags go into <out_dir>/<prefix>_NNN
     prefix: demo
-    topics: [/human/right_hand, /pam/reference, /pam/state]
+    topics: [human/right_hand, pam/reference, pam/state]   # relative: the node namespace
     types: ['']                  # [''] = the known types of these topics
     chunk_size: 16384            # bytes
     # custom_data of the next bag (settable at run time, e.g. between demonstrations)

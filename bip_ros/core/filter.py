@@ -135,6 +135,18 @@ class BipFilter:
         self._q_dt, self._q = None, None
         self.reset()
 
+    def set_noise(self, phase_accel_noise: float, measurement_noise_scale: float) -> None:
+        """New noise settings, used from the next prediction / update on (the state is kept)."""
+        from dataclasses import replace
+        config = replace(self.config, phase_accel_noise=float(phase_accel_noise),
+                         measurement_noise_scale=float(measurement_noise_scale))
+        config.validate()
+        self.config = config
+        self._R_diag = self.model.noise_var[self._obs] * config.measurement_noise_scale
+        self._R = np.diag(self._R_diag)
+        self.phase_accel_noise = resolve_phase_accel_noise(self.model, config.phase_accel_noise)
+        self._q_dt, self._q = None, None
+
     # ------------------------------------------------------------------ state
     def reset(self, phase_velocity: float | None = None) -> None:
         """Back to the prior (a new interaction)."""

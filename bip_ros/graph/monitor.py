@@ -35,7 +35,7 @@ class Monitor:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Bool, Float64MultiArray
+        from std_msgs.msg import Bool
         from trajectory_msgs.msg import JointTrajectory
 
         from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
@@ -52,12 +52,13 @@ class Monitor:
         self.diag: dict[str, dict[str, str]] = {}
         self.names: list[str] | None = None
         n = self.node
-        n.create_subscription(PointStamped, '/human/right_hand', self._on_hand, SENSOR_QOS)
-        n.create_subscription(Float64MultiArray, '/bip/phase', self._on_phase, RELIABLE_QOS)
-        n.create_subscription(JointTrajectory, '/bip/trajectory', self._on_traj, COMMAND_QOS)
-        n.create_subscription(JointState, '/pam/reference', self._on_ref, RELIABLE_QOS)
-        n.create_subscription(JointState, '/pam/state', self._on_state, SENSOR_QOS)
-        n.create_subscription(Bool, '/bip/active', self._on_active, LATCHED_QOS)
+        # relative names: the graph's namespace is the monitor's (the default: /)
+        n.create_subscription(PointStamped, 'human/right_hand', self._on_hand, SENSOR_QOS)
+        n.create_subscription(JointState, 'bip/phase', self._on_phase, RELIABLE_QOS)
+        n.create_subscription(JointTrajectory, 'bip/trajectory', self._on_traj, COMMAND_QOS)
+        n.create_subscription(JointState, 'pam/reference', self._on_ref, RELIABLE_QOS)
+        n.create_subscription(JointState, 'pam/state', self._on_state, SENSOR_QOS)
+        n.create_subscription(Bool, 'bip/active', self._on_active, LATCHED_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, RELIABLE_QOS)
         try:                        # the same low-overhead executor as the nodes (common.run)
             from rclpy.experimental import EventsExecutor
@@ -90,9 +91,12 @@ class Monitor:
             self.hand_rx[(m.header.stamp.sec, m.header.stamp.nanosec)] = now
 
     def _on_phase(self, m) -> None:
+        """``bip/phase`` (JointState by joint name) as (phase, velocity, std, velocity std)."""
+        from bip_ros.ros.convert import phase_values
         with self.lock:
             self.phase.rx.append(time.time())
-            self.phase.v.append(tuple(m.data))
+            self.phase.t.append(self._stamp(m.header))
+            self.phase.v.append(phase_values(m))
 
     def _on_traj(self, m) -> None:
         now = time.time()

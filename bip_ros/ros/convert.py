@@ -122,3 +122,35 @@ class TrajectoryBuilder:
         msg.joint_names = self.names
         msg.points = self._pool[:n]
         return msg
+
+
+#: the joint names of ``bip/phase`` (sensor_msgs/JointState): ``phase`` carries the phase
+#: (position) and phase velocity (velocity), ``phase_std`` their standard deviations
+PHASE_JOINTS = ('phase', 'phase_std')
+
+
+def phase_state(phase: float, phase_velocity: float, phase_std: float,
+                phase_velocity_std: float, stamp: Time) -> JointState:
+    """The ``bip/phase`` message: a JointState whose joint names say what each value is
+    (plotted by name in PlotJuggler / Foxglove as ``phase/position``, ``phase/velocity``,
+    ``phase_std/position``, ``phase_std/velocity``)."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(PHASE_JOINTS)
+    msg.position = [float(phase), float(phase_std)]
+    msg.velocity = [float(phase_velocity), float(phase_velocity_std)]
+    return msg
+
+
+def phase_values(msg: JointState) -> tuple[float, float, float, float]:
+    """(phase, phase velocity, phase std, phase velocity std) of a ``bip/phase`` message,
+    found by joint name (NaN for what it lacks)."""
+    out = [float('nan')] * 4
+    for k, joint in enumerate(PHASE_JOINTS):
+        if joint in msg.name:
+            i = list(msg.name).index(joint)
+            if i < len(msg.position):
+                out[2 * k] = float(msg.position[i])
+            if i < len(msg.velocity):
+                out[2 * k + 1] = float(msg.velocity[i])
+    return out[0], out[1], out[2], out[3]

@@ -138,13 +138,25 @@ class GuardedInput(Generic[M, V]):
 class InputSet:
     """A node's inputs and the one :class:`DropLog` they drop into (``drops``; made here when
     not given). An input added again under the same topic (a lifecycle node configured
-    twice) replaces the earlier one and keeps its counts."""
+    twice) replaces the earlier one and keeps its counts. Subscribed topics are labelled
+    (diagnostic and drop keys) by their resolved name (``pam/state`` in namespace ``/arm1``:
+    ``/arm1/pam/state``; :meth:`label`); :meth:`received` / :meth:`accepted` take either."""
 
     def __init__(self, node: 'Node', drops: DropLog | None = None) -> None:
         self.node = node
         self.drops = drops if drops is not None else DropLog(node)
         self._counts: dict[str, InputCounts] = {}
         self._lock = threading.Lock()
+
+    def label(self, topic: str) -> str:
+        """The name an input is counted under: ``topic`` resolved in the node's namespace."""
+        resolve = getattr(self.node, 'resolve_topic_name', None)
+        if callable(resolve):
+            try:
+                return str(resolve(topic))
+            except Exception:  # noqa: BLE001 - an unresolvable name stays as given
+                pass
+        return topic
 
     def add(self, topic: str, validate: Callable[[M], V], deliver: Callable[[V], Any],
             **kwargs) -> GuardedInput[M, V]:
@@ -160,19 +172,22 @@ class InputSet:
                   **sub_kwargs) -> GuardedInput[M, V]:
         """``node.create_subscription`` with a GuardedInput as the callback (returned, with the
         subscription as its ``subscription``); ``sub_kwargs`` go to create_subscription."""
-        gi = self.add(topic, validate, deliver, max_rate_hz=max_rate_hz, burst=burst,
+        gi = self.add(self.label(topic), validate, deliver, max_rate_hz=max_rate_hz, burst=burst,
                       flood_text=flood_text, clock=clock)
         gi.subscription = self.node.create_subscription(msg_type, topic, gi, qos, **sub_kwargs)
         return gi
 
-    def received(self, topic: str) -> int:
+    def _find(self, topic: str) -> InputCounts | None:
         with self._lock:
             c = self._counts.get(topic)
+            return c if c is not None else self._counts.get(self.label(topic))
+
+    def received(self, topic: str) -> int:
+        c = self._find(topic)
         return c.received if c is not None else 0
 
     def accepted(self, topic: str) -> int:
-        with self._lock:
-            c = self._counts.get(topic)
+        c = self._find(topic)
         return c.accepted if c is not None else 0
 
     def values(self) -> dict[str, int]:

@@ -15,10 +15,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
 from node_harness import FaultSummary, NodeRig
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
-from bip_ros.ros.convert import now_sec, sec_to_stamp, stamp_to_sec, trajectory_arrays
+from bip_ros.ros.convert import (now_sec, phase_values, sec_to_stamp, stamp_to_sec,
+                                 trajectory_arrays)
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.nodes.bip_node import BipNode
 from bip_ros.ros.nodes.smoother import Smoother
@@ -50,8 +51,8 @@ class Rig(NodeRig):
         n.create_subscription(Bool, '/bip/active',
                               lambda m: self.active.append((time.monotonic(), m.data)),
                               LATCHED_QOS)
-        n.create_subscription(Float64MultiArray, '/bip/phase',
-                              lambda m: self.phase.append((time.monotonic(), tuple(m.data))),
+        n.create_subscription(JointState, '/bip/phase',
+                              lambda m: self.phase.append((time.monotonic(), phase_values(m))),
                               RELIABLE_QOS)
         n.create_subscription(JointTrajectory, '/bip/trajectory',
                               lambda m: self.traj.append((time.monotonic(),

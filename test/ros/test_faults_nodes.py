@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
-from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, SENSOR_QOS
 
 SUMMARY = FaultSummary()
 
@@ -122,7 +122,7 @@ def test_sim_plant_drops_bad_valve_commands_and_still_follows_good_ones():
     sensor = []
     h.node.create_subscription(JointState, '/pam/sensor',
                                lambda m: sensor.append(np.array(m.position)), SENSOR_QOS)
-    pub = h.node.create_publisher(JointState, '/pam/valve_command', SENSOR_QOS)
+    pub = h.node.create_publisher(JointState, '/pam/valve_command', COMMAND_QOS)
     try:
         sp, m = h.dut, h.dut.muscles
         names, rest = list(m.names), m.rest_pa
@@ -281,7 +281,7 @@ def test_tracker_bridge_drops_bad_inputs_and_recovers(kind):
         recent = [p for t, p in hands if t > t_good + 0.1]
         print(f'\ntracker_bridge {kind} drops {counts}; flood {n} in {el:.2f} s; '
               f'{len(recent)} hands after')
-        _assert_counted(counts, values, DEFAULT_TOPICS[kind], cases)
+        _assert_counted(counts, values, '/' + DEFAULT_TOPICS[kind], cases)   # resolved name
         assert tb.tracking and len(recent) >= 5
         assert np.allclose(recent[-1], good, atol=1e-9)
         viol = sum(int(not np.all(np.isfinite(p)) or np.linalg.norm(p) > tb.max_distance_m)

@@ -1,10 +1,11 @@
 """bip_node: the BIP filter in the graph (lifecycle node).
 
-Parameters marked dynamic take effect at once; the other writable ones (the filter tuning,
-the input checks) when the node is next configured. ``phase_accel_noise`` is also the
-closed-loop simulator's value (``bip_ros.sim.closed_loop``), so ``bip-ros report`` and the
-graph run the same filter. Both noise parameters default to the model's values (chosen at
-training by cross-validation, ``bip_ros.core.tuning``); set them only to override.
+Every writable parameter takes effect at once (the filter noise from the next observation
+on, the input checks for the next message); ``model_path`` and ``autostart`` are fixed.
+``phase_accel_noise`` is also the closed-loop simulator's value (``bip_ros.sim.closed_loop``),
+so ``bip-ros report`` and the graph run the same filter. Both noise parameters default to the
+model's values (chosen at training by cross-validation, ``bip_ros.core.tuning``); set them
+only to override.
 """
 from bip_ros.params.nodes.muscles import MUSCLE_PARAMS
 from bip_ros.params.spec import NodeSpec, ParamSpec as P
@@ -48,20 +49,21 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
     P('stall_min_progress', 'float', 0.01, 'phase progress that counts for stall_timeout_s', '',
       0.0, 1.0, dynamic=True),
     P('max_future_s', 'float', 0.1, 'hand stamps further ahead of the clock are dropped', 's',
-      0.0, 10.0),
-    P('max_age_s', 'float', 0.5, 'hand stamps older than this are dropped', 's', 0.01, 60.0),
+      0.0, 10.0, dynamic=True),
+    P('max_age_s', 'float', 0.5, 'hand stamps older than this are dropped', 's', 0.01, 60.0,
+      dynamic=True),
     P('max_rate_hz', 'float', 300.0, 'flood guard: hand messages per second accepted at most '
-      '(10x the 30 Hz tracker)', 'Hz', 1.0, 10000.0),
+      '(10x the 30 Hz tracker)', 'Hz', 1.0, 10000.0, dynamic=True),
     P('workspace_min_xyz', 'float[]', [-1.5, -1.5, -1.5], 'hand positions below this corner '
-      'are dropped', 'm', length=3),
+      'are dropped', 'm', length=3, dynamic=True),
     P('workspace_max_xyz', 'float[]', [2.5, 1.5, 1.5], 'hand positions above this corner are '
-      'dropped', 'm', length=3),
+      'dropped', 'm', length=3, dynamic=True),
     P('frame_id', 'str', 'base_link', 'expected hand frame (empty frame ids are accepted)',
       dynamic=True),
     P('phase_accel_noise', 'float', -1.0, 'filter phase-acceleration noise; negative: the '
       "model's (chosen by cross-validation at training; 1e-3 for an untuned model)", '1/s^3',
-      -1.0, 10.0),
+      -1.0, 10.0, dynamic=True),
     P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise (1: the "
-      "model's, chosen by cross-validation at training)", '', 1e-6, 1e6),
+      "model's, chosen by cross-validation at training)", '', 1e-6, 1e6, dynamic=True),
 ), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
     lifecycle=True)

@@ -9,8 +9,9 @@ CUSTOM_FIELDS = ('participant', 'trajectory_id', 'repetition', 'speed')
 SPEC = NodeSpec('recorder', (
     P('out_dir', 'str', 'recordings', 'bags go into <out_dir>/<prefix>_NNN', read_only=True),
     P('prefix', 'str', 'demo', 'bag name prefix (letters, digits, _ . -)', read_only=True),
-    P('topics', 'str[]', ['/human/right_hand', '/pam/reference', '/pam/state'],
-      'topics to record', read_only=True),
+    P('topics', 'str[]', ['human/right_hand', 'pam/reference', 'pam/state'],
+      'topics to record (relative: in the node namespace; stored in the bag as /<name>)',
+      read_only=True),
     P('types', 'str[]', [''], "message types per topic; ['']: the known types of these topics",
       read_only=True),
     P('chunk_size', 'int', 16384, 'MCAP chunk size; a kill loses at most one chunk', 'bytes',

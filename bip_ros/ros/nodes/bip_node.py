@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import JointState
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
@@ -36,20 +37,22 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros import paths
-from bip_ros.control.validation import StampChecker, ValidationError, check_vector
+from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
 from bip_ros.params.nodes.bip_node import SPEC
-from bip_ros.ros.convert import TrajectoryBuilder, now_sec, stamp_to_sec
+from bip_ros.ros.convert import TrajectoryBuilder, now_sec, phase_state, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter, inputs_status
 from bip_ros.ros.inputs import DropLog, InputSet, bool_data
-from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, STATE_SUB_QOS
 from bip_ros.ros.runtime import run
 
 PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
 
 
 def phase_message(values) -> Float64MultiArray:
+    """The deprecated ``bip/phase_array`` layout (four values, labels packed in one
+    dimension label); ``bip/phase`` is :func:`bip_ros.ros.convert.phase_state`."""
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label='|'.join(PHASE_LABELS), size=4, stride=4)]
     msg.data = [float(v) for v in values]
@@ -78,10 +81,25 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ params
     def _apply_params(self, changed: dict) -> None:
-        """Dynamic parameters are read from ``self.p`` as used; a new rate restarts the timer."""
+        """Every writable parameter applies at once: most are read from ``self.p`` as used; a
+        new rate restarts the timer; the input checks and the filter noise are rebuilt."""
         if self._active_lc and 'publish_rate_hz' in changed:
             self._make_publish_timer()
         self.interaction.update_config(InteractionConfig.from_mapping(self.p))
+        if self.filter is None:         # unconfigured: configure reads self.p
+            return
+        self._make_input_checks()
+        if 'max_rate_hz' in changed:
+            self.hand_input.guard = RateGuard(float(self.p['max_rate_hz']), 30)
+            self.hand_input.flood_text = f'more than {self.p["max_rate_hz"]} msg/s'
+        if changed.keys() & {'phase_accel_noise', 'measurement_noise_scale'}:
+            self.filter.set_noise(self.p['phase_accel_noise'], self.p['measurement_noise_scale'])
+
+    def _make_input_checks(self) -> None:
+        """The hand stamp checker and workspace box from the current parameters."""
+        self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
+        self.lo = np.asarray(self.p['workspace_min_xyz'], float)
+        self.hi = np.asarray(self.p['workspace_max_xyz'], float)
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state: State) -> TransitionCallbackReturn:
@@ -105,24 +123,24 @@ class BipNode(LifecycleNode):
             return TransitionCallbackReturn.FAILURE
         self.transition_error = ''
         self.model, self.filter = model, filt
-        self.stamps = StampChecker(float(self.p['max_future_s']), float(self.p['max_age_s']))
+        self._make_input_checks()
         self.hand_input = self.inputs.add(
-            '/human/right_hand', self._check_hand, self._take_hand,
+            self.resolve_topic_name('human/right_hand'), self._check_hand, self._take_hand,
             max_rate_hz=float(self.p['max_rate_hz']), burst=30, clock=lambda: now_sec(self),
             flood_text=f'more than {self.p["max_rate_hz"]} msg/s')
-        self.tracking_input = self.inputs.add('/human/tracking', bool_data, self._take_tracking)
-        self.lo = np.asarray(self.p['workspace_min_xyz'], float)
-        self.hi = np.asarray(self.p['workspace_max_xyz'], float)
+        self.tracking_input = self.inputs.add(self.resolve_topic_name('human/tracking'),
+                                              bool_data, self._take_tracking)
         self.builder = TrajectoryBuilder(self.muscles.names)
-        self.pub_traj = self.create_lifecycle_publisher(JointTrajectory, '/bip/trajectory',
+        self.pub_traj = self.create_lifecycle_publisher(JointTrajectory, 'bip/trajectory',
                                                         COMMAND_QOS)
-        self.pub_phase = self.create_lifecycle_publisher(Float64MultiArray, '/bip/phase',
-                                                         RELIABLE_QOS)
-        self.pub_active = self.create_lifecycle_publisher(Bool, '/bip/active', LATCHED_QOS)
-        self.sub_hand = self.create_subscription(PointStamped, '/human/right_hand', self._on_hand,
+        self.pub_phase = self.create_lifecycle_publisher(JointState, 'bip/phase', RELIABLE_QOS)
+        self.pub_phase_array = self.create_lifecycle_publisher(   # deprecated layout
+            Float64MultiArray, 'bip/phase_array', RELIABLE_QOS)
+        self.pub_active = self.create_lifecycle_publisher(Bool, 'bip/active', LATCHED_QOS)
+        self.sub_hand = self.create_subscription(PointStamped, 'human/right_hand', self._on_hand,
                                                  SENSOR_QOS)
-        self.sub_tracking = self.create_subscription(Bool, '/human/tracking', self._on_tracking,
-                                                     LATCHED_QOS)
+        self.sub_tracking = self.create_subscription(Bool, 'human/tracking', self._on_tracking,
+                                                     STATE_SUB_QOS)
         self.srv_start = self.create_service(Trigger, '~/start', self._srv_start)
         self.srv_reset = self.create_service(Trigger, '~/reset', self._srv_reset)
         self.supervise_timer = self.create_timer(0.05, self._supervise)
@@ -140,7 +158,7 @@ class BipNode(LifecycleNode):
     def _destroy_entities(self) -> None:
         if getattr(self, 'pub_traj', None) is None:
             return
-        for pub in (self.pub_traj, self.pub_phase, self.pub_active):
+        for pub in (self.pub_traj, self.pub_phase, self.pub_phase_array, self.pub_active):
             self.destroy_lifecycle_publisher(pub)
         self.destroy_subscription(self.sub_hand)
         self.destroy_subscription(self.sub_tracking)
@@ -229,7 +247,7 @@ class BipNode(LifecycleNode):
     @property
     def accepted(self) -> int:
         """Hand positions accepted so far."""
-        return self.inputs.accepted('/human/right_hand')
+        return self.inputs.accepted('human/right_hand')
 
     def _on_hand(self, msg: PointStamped) -> None:
         if self._active_lc:             # inactive: ignored, not counted
@@ -278,8 +296,11 @@ class BipNode(LifecycleNode):
     # ------------------------------------------------------------------ outputs
     def _publish_phase(self) -> None:
         f = self.filter
-        self.pub_phase.publish(phase_message((f.phase, f.phase_velocity, f.phase_std,
-                                              f.phase_velocity_std)))
+        values = (f.phase, f.phase_velocity, f.phase_std, f.phase_velocity_std)
+        stamp = self._hand_stamp_msg if self._hand_stamp_msg is not None else \
+            self.get_clock().now().to_msg()
+        self.pub_phase.publish(phase_state(*values, stamp))
+        self.pub_phase_array.publish(phase_message(values))
 
     def _on_publish_timer(self) -> None:
         if self.active and self.fresh and not self.p['publish_on_observation']:

@@ -65,7 +65,7 @@ from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, inputs_status
 from bip_ros.ros.inputs import DropLog, InputSet, joint_values
-from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, SENSOR_QOS, STREAM_QOS
 from bip_ros.ros.runtime import StartupError, require, run
 from bip_ros.sim.loopback_io import LoopbackValveIO
 from bip_ros.sim.plant import PlantParams
@@ -232,13 +232,13 @@ class PamDriver(LifecycleNode):
         self.valve_io = self._open_valve_io()
         self._io_open = self.valve_io is not None
         ros = self._ros
-        ros['state_pub'] = self.create_publisher(JointState, '/pam/state', SENSOR_QOS)
+        ros['state_pub'] = self.create_publisher(JointState, 'pam/state', STREAM_QOS)
         if self.backend == 'sim' or p['publish_valve_command']:
-            ros['valve_pub'] = self.create_publisher(JointState, '/pam/valve_command',
-                                                     SENSOR_QOS)
+            ros['valve_pub'] = self.create_publisher(JointState, 'pam/valve_command',
+                                                     COMMAND_QOS)
         if self.backend == 'sim':
             self.sensor_input = self.inputs.subscribe(
-                JointState, '/pam/sensor', SENSOR_QOS, validate=self._check_sensor,
+                JointState, 'pam/sensor', SENSOR_QOS, validate=self._check_sensor,
                 deliver=self._take_sensor, max_rate_hz=p['sensor_max_rate_hz'], burst=50,
                 flood_text='above sensor_max_rate_hz')
             ros['sensor_sub'] = self.sensor_input.subscription
@@ -290,16 +290,17 @@ class PamDriver(LifecycleNode):
                     check_vector(pa, self.muscles.n, 'valve_io pressures', lo=lo, hi=hi)
                     return
                 from rclpy.wait_for_message import wait_for_message
-                ok, msg = wait_for_message(JointState, self, '/pam/sensor',
+                ok, msg = wait_for_message(JointState, self, 'pam/sensor',
                                            qos_profile=SENSOR_QOS, time_to_wait=max(left, 0.0))
                 if ok:
-                    joint_values(msg.name, msg.position, self.muscles, '/pam/sensor', lo=lo,
+                    joint_values(msg.name, msg.position, self.muscles, 'pam/sensor', lo=lo,
                                  hi=hi)
                     return
             except (ValveIOError, ValidationError) as exc:
                 why = str(exc)
             if time.monotonic() >= deadline:
-                source = 'the ValveIO' if self.valve_io is not None else '/pam/sensor'
+                source = 'the ValveIO' if self.valve_io is not None else \
+                    self.resolve_topic_name('pam/sensor')
                 raise StartupError(f'no valid pressure measurement from {source} within '
                                    f'{timeout:g} s ({why})')
             time.sleep(0.01)
@@ -309,7 +310,7 @@ class PamDriver(LifecycleNode):
             self._ref = None
             self.supervisor.reference.reset()     # follow only references from now on
         self.reference_input = self.inputs.subscribe(
-            JointState, '/pam/reference', RELIABLE_QOS, validate=self._check_reference,
+            JointState, 'pam/reference', RELIABLE_QOS, validate=self._check_reference,
             deliver=self._take_reference, max_rate_hz=self.p['reference_max_rate_hz'], burst=5,
             flood_text='above reference_max_rate_hz')
         self._ros['reference_sub'] = self.reference_input.subscription
@@ -369,7 +370,7 @@ class PamDriver(LifecycleNode):
 
     # ------------------------------------------------------------------ inputs
     def _check_reference(self, msg: JointState) -> np.ndarray:
-        vals = joint_values(msg.name, msg.position, self.muscles, '/pam/reference',
+        vals = joint_values(msg.name, msg.position, self.muscles, 'pam/reference',
                             lo=self.muscles.min_pa, hi=self.muscles.max_pa)
         self._ref_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
         return vals
@@ -380,7 +381,7 @@ class PamDriver(LifecycleNode):
             self.supervisor.feed_reference(time.monotonic())
 
     def _check_sensor(self, msg: JointState) -> np.ndarray:
-        vals = joint_values(msg.name, msg.position, self.muscles, '/pam/sensor',
+        vals = joint_values(msg.name, msg.position, self.muscles, 'pam/sensor',
                             lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
         self._sensor_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
         return vals

@@ -2,7 +2,11 @@
 
 ``/recorder/start`` opens ``<out_dir>/<prefix>_<NNN>`` (the next free number; existing bags
 are never reopened or touched) and records ``topics`` with raw subscriptions: the exact CDR
-bytes are written as they arrive, log time = receive time on the node clock. ``/recorder/stop``
+bytes are written as they arrive, log time = receive time on the node clock. Relative topic
+names (the default) follow the node's namespace; in the bag they are stored as
+``/<name>`` (``/human/right_hand`` for ``/arm1/human/right_hand`` too), so bags read the same
+whatever the namespace. Subscriptions are volatile (any publisher matches), reliable for the
+command and state topics, best effort for the sensor streams. ``/recorder/stop``
 closes the bag (metadata.yaml written). ``custom_data`` holds ``participant``,
 ``trajectory_id``, ``repetition`` and ``speed`` (parameters, settable between demonstrations).
 
@@ -17,7 +21,7 @@ from functools import partial
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from bip_ros.io.bags import ChunkedBagWriter, offered_qos
@@ -28,17 +32,29 @@ from bip_ros.ros.inputs import InputSet
 from bip_ros.ros.runtime import StartupError, run
 
 KNOWN_TYPES = {
-    '/human/right_hand': 'geometry_msgs/msg/PointStamped',
-    '/human/tracking': 'std_msgs/msg/Bool',
-    '/pam/reference': 'sensor_msgs/msg/JointState',
-    '/pam/state': 'sensor_msgs/msg/JointState',
-    '/pam/valve_command': 'sensor_msgs/msg/JointState',
-    '/bip/trajectory': 'trajectory_msgs/msg/JointTrajectory',
-    '/bip/phase': 'std_msgs/msg/Float64MultiArray',
-    '/bip/active': 'std_msgs/msg/Bool',
+    'human/right_hand': 'geometry_msgs/msg/PointStamped',
+    'human/tracking': 'std_msgs/msg/Bool',
+    'pam/reference': 'sensor_msgs/msg/JointState',
+    'pam/state': 'sensor_msgs/msg/JointState',
+    'pam/valve_command': 'sensor_msgs/msg/JointState',
+    'bip/trajectory': 'trajectory_msgs/msg/JointTrajectory',
+    'bip/phase': 'sensor_msgs/msg/JointState',
+    'bip/phase_array': 'std_msgs/msg/Float64MultiArray',      # deprecated layout
+    'bip/active': 'std_msgs/msg/Bool',
 }
-RELIABLE_TOPICS = {'/pam/reference', '/bip/trajectory', '/bip/phase', '/bip/active',
-                   '/human/tracking'}
+RELIABLE_TOPICS = {'pam/reference', 'bip/trajectory', 'bip/phase', 'bip/phase_array',
+                   'bip/active', 'pam/valve_command',
+                   'human/tracking'}
+
+
+def _known(topic: str) -> str:
+    """The key of ``topic`` in KNOWN_TYPES / RELIABLE_TOPICS (absolute or relative)."""
+    return topic.lstrip('/')
+
+
+def bag_topic(topic: str) -> str:
+    """The name a subscribed topic gets in the bag: ``/`` + the name as configured."""
+    return '/' + topic.lstrip('/')
 
 
 def _msg_class(typename: str):
@@ -57,10 +73,10 @@ class Recorder(Node):
         if not re.fullmatch(r'[A-Za-z0-9_.-]+', self.prefix):
             raise StartupError(f'parameter prefix: letters, digits, _ . - only, got {self.prefix!r}')
         if types == [''] or not types:
-            missing = [t for t in self.topics if t not in KNOWN_TYPES]
+            missing = [t for t in self.topics if _known(t) not in KNOWN_TYPES]
             if missing:
                 raise StartupError(f'parameter types: needed for {", ".join(missing)}')
-            types = [KNOWN_TYPES[t] for t in self.topics]
+            types = [KNOWN_TYPES[_known(t)] for t in self.topics]
         if len(types) != len(self.topics):
             raise StartupError(f'parameter types: {len(types)} entries for {len(self.topics)} '
                                'topics')
@@ -76,9 +92,10 @@ class Recorder(Node):
                 cls = _msg_class(typename)
             except (ImportError, AttributeError, ValueError):
                 raise StartupError(f'topic {topic}: unknown message type {typename!r}') from None
-            qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE if topic in RELIABLE_TOPICS
-                             else ReliabilityPolicy.BEST_EFFORT,
-                             history=HistoryPolicy.KEEP_LAST, depth=200)
+            qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE
+                             if _known(topic) in RELIABLE_TOPICS else ReliabilityPolicy.BEST_EFFORT,
+                             history=HistoryPolicy.KEEP_LAST, depth=200,
+                             durability=DurabilityPolicy.VOLATILE)
             self.inputs.subscribe(cls, topic, qos, deliver=partial(self._on_raw, topic), raw=True)
         self.create_service(Trigger, '~/start', self._srv_start)
         self.create_service(Trigger, '~/stop', self._srv_stop)
@@ -103,7 +120,8 @@ class Recorder(Node):
         custom = {k: str(self.p[k]) for k in CUSTOM_FIELDS}
         try:
             writer = ChunkedBagWriter(path, custom, int(self.chunk_size), flush=True).open()
-            self.conns = {t: writer.add_connection(t, ty, offered_qos(t in RELIABLE_TOPICS, 10))
+            self.conns = {t: writer.add_connection(bag_topic(t), ty,
+                                                   offered_qos(_known(t) in RELIABLE_TOPICS, 10))
                           for t, ty in zip(self.topics, self.types)}
         except Exception as exc:  # noqa: BLE001 - report in one line
             resp.success, resp.message = False, f'{path}: {exc}'

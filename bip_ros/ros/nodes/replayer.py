@@ -29,36 +29,36 @@ from bip_ros.io.bags import BagError, find_bags, read_streams
 from bip_ros.ros.convert import sec_to_stamp
 from bip_ros.params.nodes.replayer import SPEC
 from bip_ros.ros.declare import declare_params
-from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
+from bip_ros.ros.qos import LATCHED_QOS, STATE_REPEAT_S, STREAM_QOS
 from bip_ros.ros.runtime import StartupError, run
 
-HAND = '/human/right_hand'
+HAND = 'human/right_hand'         # published (relative: follows the namespace)
+BAG_HAND = '/human/right_hand'    # its name in the bag (bip_ros.io.bags.HAND_TOPIC)
 
 
 class Replayer(Node):
-    def __init__(self) -> None:
-        super().__init__('replayer')
-        self.p = p = declare_params(self, SPEC)
+    def __init__(self, **kwargs) -> None:
+        super().__init__('replayer', **kwargs)
+        # the writable parameters are read from self.p where used: a change applies at once
+        self.p = p = declare_params(self, SPEC, lambda changed: None)
         bag, self.rate, clock = p['bag'], p['rate'], p['publish_clock']
-        self.restamp, self.publish_tracking = p['restamp'], p['publish_tracking']
-        self.clock_rate, self.start_delay = p['clock_rate_hz'], p['start_delay_s']
-        self.autoplay, self.loop, self.frame_id = p['autoplay'], p['loop'], p['frame_id']
+        self.autoplay = p['autoplay']
         try:
             path = Path(bag) if bag else find_bags(paths.default_bags_dir())[0]
-            stream = read_streams(path, [HAND])[HAND]
+            stream = read_streams(path, [BAG_HAND])[BAG_HAND]
         except (BagError, IndexError, FileNotFoundError) as exc:
             raise StartupError(f'bag {bag or paths.default_bags_dir()}: '
                                f'{exc or "no bag found"}') from None
         if len(stream.t) < 2:
-            raise StartupError(f'{path}: fewer than 2 {HAND} messages')
+            raise StartupError(f'{path}: fewer than 2 {BAG_HAND} messages')
         if str(clock).lower() not in ('auto', 'true', 'false'):
             raise StartupError(f'parameter publish_clock: auto, true or false, got {clock!r}')
         self.clock_on = (self.rate != 1.0) if clock == 'auto' else str(clock).lower() == 'true'
         self.bag = path
         self.t = stream.t - stream.t[0]
         self.values = stream.values
-        self.pub = self.create_publisher(PointStamped, HAND, SENSOR_QOS)
-        self.pub_tracking = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
+        self.pub = self.create_publisher(PointStamped, HAND, STREAM_QOS)
+        self.pub_tracking = self.create_publisher(Bool, 'human/tracking', LATCHED_QOS)
         self.pub_clock = self.create_publisher(Clock, '/clock', 10) if self.clock_on else None
         self.sent = 0
         self.done = threading.Event()
@@ -83,11 +83,10 @@ class Replayer(Node):
         return time.time()
 
     def _clock_loop(self) -> None:
-        period = 1.0 / self.clock_rate
         nxt = time.monotonic()
         while not self._stop.is_set():
             self.pub_clock.publish(Clock(clock=sec_to_stamp(self._sim_now())))
-            nxt += period
+            nxt += 1.0 / float(self.p['clock_rate_hz'])
             self._stop.wait(max(nxt - time.monotonic(), 0.0))
 
     def _srv_start(self, req, resp):
@@ -99,32 +98,37 @@ class Replayer(Node):
         started = not self.go.is_set()
         self.go.set()
         resp.success = started
-        resp.message = f'playing in {self.start_delay:g} s' if started else 'playing already'
+        resp.message = f'playing in {self.p["start_delay_s"]:g} s' if started else \
+            'playing already'
         return resp
 
     def _play(self) -> None:
         while not self.go.wait(0.05):
             if self._stop.is_set():
                 return
-        if self._stop.wait(self.start_delay):
+        if self._stop.wait(float(self.p['start_delay_s'])):
             return
+        p = self.p
         while True:
-            if self.publish_tracking:
+            if p['publish_tracking']:
                 self.pub_tracking.publish(Bool(data=True))
-            start = time.monotonic()
+            start = sent = time.monotonic()
             for k, (t, v) in enumerate(zip(self.t, self.values)):
                 due = start + t / self.rate
                 if self._stop.wait(max(due - time.monotonic(), 0.0)):
                     return
+                if p['publish_tracking'] and time.monotonic() - sent >= STATE_REPEAT_S:
+                    sent = time.monotonic()          # the state again, for late subscribers
+                    self.pub_tracking.publish(Bool(data=True))
                 msg = PointStamped()
-                msg.header.frame_id = self.frame_id
-                msg.header.stamp = sec_to_stamp(self._sim_now() if self.restamp else t)
+                msg.header.frame_id = p['frame_id']
+                msg.header.stamp = sec_to_stamp(self._sim_now() if p['restamp'] else t)
                 msg.point.x, msg.point.y, msg.point.z = (float(x) for x in v)
                 self.pub.publish(msg)
                 self.sent += 1
-            if not self.loop:
+            if not p['loop']:
                 break
-        if self.publish_tracking:
+        if p['publish_tracking']:
             self.pub_tracking.publish(Bool(data=False))
         self.get_logger().info(f'bag finished ({self.sent} samples sent)')
         self.done.set()

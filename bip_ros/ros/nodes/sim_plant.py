@@ -31,7 +31,7 @@ from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.inputs import DropLog, InputSet, joint_values
-from bip_ros.ros.qos import SENSOR_QOS
+from bip_ros.ros.qos import COMMAND_QOS, STREAM_QOS
 from bip_ros.ros.runtime import StartupError, run
 from bip_ros.sim.plant import PamPlant, PlantParams
 
@@ -59,9 +59,9 @@ class SimPlant(Node):
         self.inputs = InputSet(self, self.drops)
         self._stamps = StampChecker(max_future, max_age)
         self.stale_ticks = 0
-        self.pub = self.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
+        self.pub = self.create_publisher(JointState, 'pam/sensor', STREAM_QOS)
         self.command_input = self.inputs.subscribe(
-            JointState, '/pam/valve_command', SENSOR_QOS, validate=self._check_command,
+            JointState, 'pam/valve_command', COMMAND_QOS, validate=self._check_command,
             deliver=self._take_command, max_rate_hz=max_rate, burst=50,
             flood_text='above command_max_rate_hz')
         self.diagnostics = Diagnostics(self, period)
@@ -84,7 +84,7 @@ class SimPlant(Node):
         return self.command_input.accepted
 
     def _check_command(self, msg: JointState) -> np.ndarray:
-        vals = joint_values(msg.name, msg.position, self.muscles, '/pam/valve_command', lo=0.0,
+        vals = joint_values(msg.name, msg.position, self.muscles, 'pam/valve_command', lo=0.0,
                             hi=self.params_.supply_pressure_pa)
         self._stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
         return vals

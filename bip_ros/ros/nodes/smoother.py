@@ -32,7 +32,7 @@ from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec, trajectory_a
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.inputs import DropLog, InputSet, bool_data
-from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS
+from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, STATE_SUB_QOS
 from bip_ros.ros.runtime import run
 
 
@@ -93,14 +93,14 @@ class Smoother(Node):
         self._last_tick: float | None = None
         self.rate = RateMeter(50)
 
-        self.pub = self.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
+        self.pub = self.create_publisher(JointState, 'pam/reference', RELIABLE_QOS)
         self.trajectory_input = self.inputs.subscribe(
-            JointTrajectory, '/bip/trajectory', COMMAND_QOS, validate=self._check_trajectory,
+            JointTrajectory, 'bip/trajectory', COMMAND_QOS, validate=self._check_trajectory,
             deliver=self._take_trajectory, max_rate_hz=max_rate, burst=5,
             flood_text='above trajectory_max_rate_hz')
-        self.inputs.subscribe(Bool, '/bip/active', LATCHED_QOS, validate=bool_data,
+        self.inputs.subscribe(Bool, 'bip/active', STATE_SUB_QOS, validate=bool_data,
                               deliver=self._take_active)
-        self.inputs.subscribe(Bool, '/human/tracking', LATCHED_QOS, validate=bool_data,
+        self.inputs.subscribe(Bool, 'human/tracking', STATE_SUB_QOS, validate=bool_data,
                               deliver=self._take_tracking)
         self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
         self.diagnostics = Diagnostics(self, period)

@@ -42,11 +42,11 @@ from bip_ros.ros.convert import now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.inputs import DropLog, GuardedInput, InputSet
-from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS
+from bip_ros.ros.qos import LATCHED_QOS, SENSOR_QOS, STATE_REPEAT_S, STREAM_QOS
 from bip_ros.ros.runtime import StartupError, run
 
-DEFAULT_TOPICS = {'point': '/tracker/point', 'pose': '/tracker/pose',
-                  'markers': '/body_tracking_data', 'udp': ''}
+DEFAULT_TOPICS = {'point': 'tracker/point', 'pose': 'tracker/pose',
+                  'markers': 'body_tracking_data', 'udp': ''}
 
 
 class TrackerBridge(Node):
@@ -85,11 +85,12 @@ class TrackerBridge(Node):
         self._udp_last_t: float | None = None
         self._last_rx: float | None = None      # monotonic arrival of the last valid sample
         self.tracking: bool | None = None
+        self._tracking_sent = 0.0          # monotonic time human/tracking was last sent
         self.published = 0
         self.rate = RateMeter(60)
         self.sample_input = self._subscribe(topic, max_rate)
-        self.hand_pub = self.create_publisher(PointStamped, '/human/right_hand', SENSOR_QOS)
-        self.tracking_pub = self.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
+        self.hand_pub = self.create_publisher(PointStamped, 'human/right_hand', STREAM_QOS)
+        self.tracking_pub = self.create_publisher(Bool, 'human/tracking', LATCHED_QOS)
         self._set_tracking(False)
         self._sock = None
         self._stop = threading.Event()
@@ -232,12 +233,16 @@ class TrackerBridge(Node):
     def _set_tracking(self, ok: bool) -> None:
         if ok != self.tracking:
             self.tracking = ok
+            self._tracking_sent = time.monotonic()
             self.tracking_pub.publish(Bool(data=ok))
             if not ok and self.samples_in:
                 self.get_logger().warning('hand tracking lost')
 
     def _tick(self) -> None:
         now = time.monotonic()
+        if self.tracking is not None and now - self._tracking_sent >= STATE_REPEAT_S:
+            self._tracking_sent = now            # the state again, for late subscribers
+            self.tracking_pub.publish(Bool(data=self.tracking))
         dt = (1.0 / self.rate_hz) if self._last_tick is None else now - self._last_tick
         self._last_tick = now
         with self._lock:
