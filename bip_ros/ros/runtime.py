@@ -154,7 +154,8 @@ def run(make_node: Callable[[], Node], args: Iterable[str] | None = None, *,
     code = 0
     try:
         node = make_node()
-        bring_up(node)
+        if not stop.is_set():       # a signal during construction: no start-up transitions
+            bring_up(node)
         executor = make_executor()
         executor.add_node(node)
         # Wake at least every 0.2 s to see the stop flag (rclpy's own signal handler, which

@@ -195,18 +195,18 @@ def test_sim_partner_waits_for_bip_node_and_offers_the_hand_again(make_rig):
     repetition, so no interaction hangs on start-up timing."""
     from bip_ros.ros.nodes.sim_partner import SimPartner
     from bip_ros.ros.qos import LATCHED_QOS
-    sp = SimPartner(parameter_overrides=_params(wait_for_bip=True, repeat_after_s=0.3,
-                                                start_delay_s=0.0))
+    sp = SimPartner(namespace='waiting', parameter_overrides=_params(
+        wait_for_bip=True, repeat_after_s=0.3, start_delay_s=0.0))   # no bip_node in /waiting
     rig = make_rig(sp, name='partner_wait_test')
     hands = []
-    rig.node.create_subscription(PointStamped, 'human/right_hand',
+    rig.node.create_subscription(PointStamped, '/waiting/human/right_hand',
                                  lambda m: hands.append((m.point.x, m.point.y, m.point.z)),
                                  DEFAULT)
     rig.spin(2.5)
     assert len(hands) > 30 and len(set(hands[-20:])) <= 20
     rest = sp.partner.sample(0.0, sp.robot_hand)
     assert sp._held() and sp.t0 <= now_sec(sp)        # would have gone: it is held
-    active = rig.node.create_publisher(Bool, 'bip/active', LATCHED_QOS)
+    active = rig.node.create_publisher(Bool, '/waiting/bip/active', LATCHED_QOS)
     active.publish(Bool(data=False))                  # bip_node active, idle
     assert rig.spin(5.0, until=lambda: not sp._held())
     assert rig.spin(8.0, until=lambda: sp.partner.onset_time is not None and
@@ -293,3 +293,32 @@ def test_launch_parameters_win_over_the_shipped_files_in_any_namespace(tmp_path,
     finally:
         rclpy.try_shutdown(context=ctx)
     time.sleep(0)
+
+
+# ---------------------------------------------------------------------- no hang at one phase
+def test_an_interaction_stuck_at_one_phase_ends_and_the_next_starts(make_rig):
+    """The hang seen under ros2 launch (started by a hand that moved, then no progress): the
+    stall / maximum-duration rules end it, and the next movement starts interaction 2."""
+    from bip_ros.ros.nodes.bip_node import BipNode
+    bip = BipNode(parameter_overrides=_params(stall_timeout_s=0.8, stall_min_progress=0.5,
+                                              max_duration_s=3.0))
+    rig = make_rig(bip, name='stall_test')
+
+    def hold(xyz, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            bip.hand_input(_hand(bip, xyz))
+            rig.spin(1.0 / 30.0)
+
+    rest, moved = (0.5, -0.3, -0.3), (0.56, -0.3, -0.3)
+    hold(rest, 0.5)
+    hold(moved, 0.3)
+    assert bip.interactions == 1 and bip.active
+    end = time.monotonic() + 10.0
+    while bip.active and time.monotonic() < end:      # the hand stays there, tracked
+        hold(moved, 0.1)
+    assert not bip.active
+    assert bip.interaction.last_event.reason.value in ('stalled', 'max_duration')
+    hold(moved, 0.3)                                  # idle: the hand is still there
+    hold(rest, 0.5)                                   # the hand moves again: the next one
+    assert bip.interactions == 2 and bip.active
