@@ -28,7 +28,9 @@ def _nodes(context):
     common = {'use_sim_time': arg.get('use_sim_time', 'false').lower() in TRUE}
 
     def node(name, files=(), **overrides):
-        params = node_params_file(cfg, name, files, {**common, **overrides})
+        # the replayer paces by the wall clock and publishes /clock: never use_sim_time
+        base = {} if name == 'replayer' else common
+        params = node_params_file(cfg, name, files, {**base, **overrides})
         return Node(package='bip_ros', executable=name, name=name, namespace=namespace,
                     output='screen', parameters=[str(params)])
 

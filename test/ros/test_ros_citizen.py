@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import pytest
 from geometry_msgs.msg import PointStamped
@@ -322,3 +323,46 @@ def test_an_interaction_stuck_at_one_phase_ends_and_the_next_starts(make_rig):
     hold(moved, 0.3)                                  # idle: the hand is still there
     hold(rest, 0.5)                                   # the hand moves again: the next one
     assert bip.interactions == 2 and bip.active
+
+
+def test_handshake_launch_file_hands_its_arguments_to_the_nodes(tmp_path):
+    """handshake.launch.py (evaluated with launch, when installed): ``replay:=BAG rate:=2.0
+    use_sim_time:=true namespace:=arm1`` reach the replayer / every node in its params file."""
+    pytest.importorskip('launch_ros', reason='launch / launch_ros not installed '
+                                             '(../shared/tools/ros2_jazzy_tools)')
+    import importlib.util
+
+    import yaml
+    from launch import LaunchContext
+
+    from bip_ros import paths
+    spec = importlib.util.spec_from_file_location(
+        'handshake_launch', paths.share_dir() / 'launch_scripts' / 'handshake.launch.py')
+    if spec is None or not (paths.share_dir() / 'launch_scripts').is_dir():
+        pytest.skip('not a source checkout')
+    mod = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(mod)
+    except ImportError as exc:
+        pytest.skip(f'launch file imports: {exc}')
+    ctx = LaunchContext()
+    ctx.launch_configurations.update({'replay': '/data/my_bag', 'rate': '2.0',
+                                      'use_sim_time': 'true', 'namespace': 'arm1'})
+    import ament_index_python.packages as aip
+    real = aip.get_package_share_directory
+    aip.get_package_share_directory = lambda name: str(paths.share_dir())
+    mod.get_package_share_directory = aip.get_package_share_directory
+    try:
+        nodes = {n.node_executable: n for n in mod._nodes(ctx)}
+    finally:
+        aip.get_package_share_directory = real
+    assert 'sim_partner' not in nodes and 'replayer' in nodes
+
+    def params(n):
+        (f,) = n._Node__parameters                  # one launch_ros ParameterFile
+        path = f.evaluate(ctx) if hasattr(f, 'evaluate') else f
+        return yaml.safe_load(Path(str(path)).read_text())['/**']['ros__parameters']
+    rp, bip = params(nodes['replayer']), params(nodes['bip_node'])
+    assert rp['bag'] == '/data/my_bag' and rp['rate'] == 2.0 and 'use_sim_time' not in rp
+    assert bip['use_sim_time'] is True and bip['autostart'] is True
+    assert all(n._Node__node_namespace == 'arm1' for n in nodes.values())
