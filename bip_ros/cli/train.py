@@ -32,6 +32,9 @@ def add_parser(sub) -> None:
     p.add_argument('--phase-accel-noise', type=float, default=None, metavar='Q',
                    help='fix the phase process noise, 1/s^3 (default: chosen by '
                         'cross-validation)')
+    p.add_argument('--filter', choices=('ekf', 'ebip'), default='ekf',
+                   help='filter the model is meant for, recorded in the model info and used '
+                        'by `bip-ros evaluate` unless it is given --filter (default ekf)')
     p.add_argument('--quiet', action='store_true', help='no progress bar or summary')
     p.set_defaults(func=cmd_train)
 
@@ -48,10 +51,11 @@ def cmd_train(args) -> int:
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise CliError(f'{out.parent}: output directory does not exist')
+    model.info['filter'] = args.filter
     model.save(out)
     if not args.quiet:
         print(f'trained on {model.n_demos} demonstrations: {model.n_dof} DoFs '
               f'({len(model.observed_idx)} observed), state {model.state_dim}, '
               f'shrinkage {model.shrinkage:.3f}, phase noise {model.phase_accel_noise:g} '
-              f'1/s^3 -> {out}')
+              f'1/s^3, filter {args.filter} -> {out}')
     return 0

@@ -10,7 +10,10 @@ only to override.
 from bip_ros.params.nodes.muscles import MUSCLE_PARAMS
 from bip_ros.params.spec import NodeSpec, ParamSpec as P
 
-__all__ = ['SPEC']
+__all__ = ['SPEC', 'FILTERS']
+
+#: the filter kinds (``bip_ros.core.filters.KINDS`` reads them here), the first the default
+FILTERS = ('ekf', 'ebip')
 
 SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
     P('model_path', 'str', '', 'BIP model file (npz); empty: models/default_model.npz of the '
@@ -55,9 +58,9 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
     P('max_rate_hz', 'float', 300.0, 'flood guard: hand messages per second accepted at most '
       '(10x the 30 Hz tracker)', 'Hz', 1.0, 10000.0, dynamic=True),
     P('workspace_min_xyz', 'float[]', [-1.5, -1.5, -1.5], 'hand positions below this corner '
-      'are dropped', 'm', length=3, dynamic=True),
+      'are dropped', 'm', -100.0, 100.0, length=3, dynamic=True),
     P('workspace_max_xyz', 'float[]', [2.5, 1.5, 1.5], 'hand positions above this corner are '
-      'dropped', 'm', length=3, dynamic=True),
+      'dropped', 'm', -100.0, 100.0, length=3, dynamic=True),
     P('frame_id', 'str', 'base_link', 'expected hand frame (empty frame ids are accepted)',
       dynamic=True),
     P('phase_accel_noise', 'float', -1.0, 'filter phase-acceleration noise; negative: the '
@@ -65,5 +68,11 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       -1.0, 10.0, dynamic=True),
     P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise (1: the "
       "model's, chosen by cross-validation at training)", '', 1e-6, 1e6, dynamic=True),
+    P('filter', 'str', 'ekf', 'filter kind: ekf (structured EKF) or ebip (ensemble BIP, '
+      'bip_ros.core.ebip)', choices=FILTERS, read_only=True),
+    P('ensemble_size', 'int', 256, 'eBIP members (filter: ebip; 256 costs '
+      '< 1 ms per update + trajectory, bench/filter_speed.py)', '', 2, 100000, read_only=True),
+    P('seed', 'int', 0, 'eBIP random seed: the same seed replays identically (filter: ebip)',
+      '', 0, 2 ** 31 - 1, read_only=True),
 ), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
     lifecycle=True)

@@ -32,6 +32,7 @@ from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.publisher import Publisher
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -46,8 +47,19 @@ from bip_ros.ros.diagnostics import Diagnostics, RateMeter, inputs_status
 from bip_ros.ros.inputs import DropLog, InputSet, bool_data
 from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS, STATE_SUB_QOS
 from bip_ros.ros.runtime import run
+from bip_ros.ros.transitions import guard_transitions
 
 PHASE_LABELS = ('phase', 'phase_velocity', 'phase_std', 'phase_velocity_std')
+
+
+def check_workspace(values: dict) -> str | None:
+    """The workspace box must be non-empty: min < max on every axis (a cross check at start-up
+    and on every change; each list's length and range is checked by the spec)."""
+    lo, hi = values['workspace_min_xyz'], values['workspace_max_xyz']
+    if len(lo) == len(hi) and all(a < b for a, b in zip(lo, hi)):
+        return None
+    return (f"parameters 'workspace_min_xyz' < 'workspace_max_xyz' required on every axis "
+            f'(got {list(lo)} and {list(hi)})')
 
 
 def phase_message(values) -> Float64MultiArray:
@@ -62,8 +74,9 @@ def phase_message(values) -> Float64MultiArray:
 class BipNode(LifecycleNode):
     def __init__(self, **kwargs) -> None:
         super().__init__('bip_node', **kwargs)
-        self.p = p = declare_params(self, SPEC, self._apply_params)
+        self.p = p = declare_params(self, SPEC, self._apply_params, check=check_workspace)
         self.muscles = muscle_set(p)
+        guard_transitions(self)         # an invalid transition is refused, not fatal
         self.model = None
         self.filter = None
         self.transition_error = ''      # why the last transition failed (logged; runtime reads it)
@@ -93,7 +106,23 @@ class BipNode(LifecycleNode):
             self.hand_input.guard = RateGuard(float(self.p['max_rate_hz']), 30)
             self.hand_input.flood_text = f'more than {self.p["max_rate_hz"]} msg/s'
         if changed.keys() & {'phase_accel_noise', 'measurement_noise_scale'}:
-            self.filter.set_noise(self.p['phase_accel_noise'], self.p['measurement_noise_scale'])
+            set_noise = getattr(self.filter, 'set_noise', None)
+            if set_noise is not None:
+                set_noise(self.p['phase_accel_noise'], self.p['measurement_noise_scale'])
+            elif not self.active:       # a filter without it (eBIP): a new one, idle
+                from bip_ros.core.filters import make_filter
+                kind, cfg = self._filter_config()
+                self.filter = make_filter(self.model, kind, **cfg)
+
+    def _filter_config(self) -> tuple[str, dict]:
+        """The filter kind and its settings from the parameters."""
+        kind = str(self.p['filter'])
+        cfg = dict(phase_accel_noise=float(self.p['phase_accel_noise']),
+                   measurement_noise_scale=float(self.p['measurement_noise_scale']),
+                   max_rollout_samples=int(self.p['max_trajectory_points']))
+        if kind == 'ebip':
+            cfg.update(ensemble_size=int(self.p['ensemble_size']), seed=int(self.p['seed']))
+        return kind, cfg
 
     def _make_input_checks(self) -> None:
         """The hand stamp checker and workspace box from the current parameters."""
@@ -103,19 +132,17 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state: State) -> TransitionCallbackReturn:
-        from bip_ros.core.filter import BipFilter, FilterConfig
+        from bip_ros.core.filters import make_filter
         from bip_ros.core.model import BipModel, ModelError
         path = Path(self.p['model_path']) if self.p['model_path'] else paths.default_model_path()
         try:
             model = BipModel.load(path)
             model.check_compatible(controlled_names=list(self.muscles.names))
-            cfg = FilterConfig(phase_accel_noise=float(self.p['phase_accel_noise']),
-                               measurement_noise_scale=float(self.p['measurement_noise_scale']),
-                               max_rollout_samples=int(self.p['max_trajectory_points']))
+            kind, cfg = self._filter_config()
             if len(model.observed_idx) != 3:
                 raise ModelError(f'model observes {len(model.observed_idx)} DoFs, expected the '
                                  'hand (3)')
-            filt = BipFilter(model, cfg)
+            filt = make_filter(model, kind, **cfg)
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
             line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             self.transition_error = line if line.startswith(str(path)) else f'{path}: {line}'
@@ -177,6 +204,7 @@ class BipNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self._clear_active()
         self._destroy_entities()
         return TransitionCallbackReturn.SUCCESS
 
@@ -359,14 +387,23 @@ class BipNode(LifecycleNode):
             'trajectory_ms_p50': float(np.percentile(b, 50)),
             'trajectory_ms_p99': float(np.percentile(b, 99))}
 
+    def _clear_active(self) -> None:
+        """Publish ``/bip/active`` False (latched) before the publisher goes, so no subscriber
+        is left believing an interaction runs."""
+        if getattr(self, 'pub_traj', None) is None or not self.context.ok():
+            return
+        try:
+            # past the lifecycle publisher's enable check: also from inactive (never True
+            # there, but a late subscriber then still reads False)
+            Publisher.publish(self.pub_active, Bool(data=False))
+            self._active_published = False
+        except Exception:  # noqa: BLE001 - shutting down anyway
+            pass
+
     def close(self) -> None:
         """Called by run() at exit."""
         if getattr(self, 'pub_traj', None) is not None:
-            if self.context.ok():
-                try:
-                    self._publish_active(False)
-                except Exception:  # noqa: BLE001 - shutting down anyway
-                    pass
+            self._clear_active()
             self._destroy_entities()
 
 
