@@ -120,6 +120,19 @@ class EnsembleBipFilter:
     # The members are kept as their mean ``_mu (n,)`` and deviations ``_A (E, n)`` (rows sum
     # to zero), so a step touches the big matrix only through BLAS calls: one (D_o + 1) x E
     # by E x n product and one in-place rank-D_o update per observation.
+
+    def set_noise(self, phase_accel_noise: float, measurement_noise_scale: float) -> None:
+        """New noise settings, used from the next prediction / update on (the ensemble is
+        kept); the same call as :meth:`BipFilter.set_noise`."""
+        from dataclasses import replace
+        config = replace(self.config, phase_accel_noise=float(phase_accel_noise),
+                         measurement_noise_scale=float(measurement_noise_scale))
+        config.validate()
+        self.config = config
+        self.phase_accel_noise = resolve_phase_accel_noise(self.model, config.phase_accel_noise)
+        self._R_diag = self.model.noise_var[self._obs] * config.measurement_noise_scale
+        self._R_isqrt = 1.0 / np.sqrt(self._R_diag)
+        self._q_dt, self._q_chol = None, None
     def reset(self, phase_velocity: float | None = None) -> None:
         """Back to the prior (a new interaction): the same members for the same seed."""
         m, cfg, E = self.model, self.config, self._E
