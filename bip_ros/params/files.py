@@ -19,6 +19,9 @@ from bip_ros.params.spec import NodeSpec, validate
 
 __all__ = ['SHIPPED_FILES', 'shipped_files', 'check_section', 'check_file', 'load_node']
 
+#: parameters every rclpy node declares itself (not in the specs), with their type
+ROS_BUILTIN: dict[str, type] = {'use_sim_time': bool}
+
 #: config/ files a node is started with, besides config/muscles.yaml, in order
 SHIPPED_FILES: dict[str, tuple[str, ...]] = {'sim_plant': ('plant', 'sim_plant')}
 
@@ -40,6 +43,8 @@ def check_section(spec: NodeSpec, values: dict[str, Any], where: str = '<params>
     (``<where>: <node>: parameter '<key>': <reason>``)."""
     n = _n_muscles(values)
     for key, value in values.items():
+        if key in ROS_BUILTIN and isinstance(value, ROS_BUILTIN[key]):
+            continue
         if key not in spec:
             raise ConfigError(f'{where}: {spec.node}: parameter {key!r} is not declared by '
                               f'{spec.node}')
@@ -53,6 +58,8 @@ def _check_wildcard(values: dict[str, Any], where: str) -> None:
     """A ``/**`` key must be declared by some node, with a value valid for one of them."""
     n = _n_muscles(values)
     for key, value in values.items():
+        if key in ROS_BUILTIN and isinstance(value, ROS_BUILTIN[key]):
+            continue
         specs = [s for s in NODES.values() if key in s]
         if not specs:
             raise ConfigError(f'{where}: /**: parameter {key!r} is not declared by any node')
