@@ -27,7 +27,7 @@ from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.nodes.pam_driver import PamDriver
 from bip_ros.ros.nodes.sim_plant import SimPlant
-from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import StartupError
 from bip_ros.sim.loopback_io import LoopbackValveIO
 from bip_ros.sim.plant import PlantParams
@@ -186,7 +186,7 @@ def test_sim_plant_vents_to_rest_when_the_valve_commands_stop(make_rig):
     m = MUSCLES
     plant = SimPlant()
     r = make_rig(plant)
-    pub = r.node.create_publisher(JointState, '/pam/valve_command', SENSOR_QOS)
+    pub = r.node.create_publisher(JointState, '/pam/valve_command', COMMAND_QOS)
     t_last = [None]
     # valves at max for 1.5 s (200 Hz), as a driver holding max does
     end = time.monotonic() + 1.5
