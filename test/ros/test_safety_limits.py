@@ -27,7 +27,7 @@ from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.nodes.pam_driver import PamDriver
 from bip_ros.ros.nodes.sim_plant import SimPlant
-from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS
 from bip_ros.ros.runtime import StartupError
 from bip_ros.sim.loopback_io import LoopbackValveIO
 from bip_ros.sim.plant import PlantParams

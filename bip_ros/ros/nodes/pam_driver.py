@@ -18,42 +18,15 @@ Every tick of a dedicated deadline thread (:class:`bip_ros.control.loop.Deadline
 latches the e-stop, ``~/reset_estop`` releases it (refused with the list of faults while any
 persists). See docs/SAFETY.md and docs/VALVE_IO.md.
 
-Lifecycle (a managed node; ``autostart``, the default, lets ``ros.runtime.run`` bring it to
-active, as ``ros2 run`` and the launch file do):
-
-- constructor: parameters only; nothing is opened, no loop, ``/diagnostics`` says
-  ``unconfigured``.
-- configure: builds the safety chain and the PID, opens the ValveIO (``internal``,
-  ``hardware``) and arms its device-side command watchdog (``device_timeout_s``,
-  ``ValveIO.set_command_timeout``; a device without one is a WARN in ``/diagnostics``) or
-  subscribes ``/pam/sensor`` (``sim``; sim_plant's own ``command_timeout_s`` vents), and
-  checks that the sensors deliver a valid measurement within ``configure_timeout_s`` (refused
-  otherwise: device vented and closed). No valve is commanded.
-- activate: subscribes ``/pam/reference`` and starts the 500 Hz loop (the command starts at
-  the measured pressures and follows the reference once it is fresh for ``recover_hold_s``).
-- deactivate: drops ``/pam/reference`` (the reference is stale at once, so the supervisor
-  ramps to the safe pressure within its time-to-safe bound; the transition returns at once)
-  and the loop **keeps running and holds the safe pressure** closed-loop, with the
-  overpressure latch and the stale-measurement watchdog still armed and ``/pam/state`` still
-  published. (A stopped loop would leave the muscles open-loop at the valves' last set point,
-  unwatched.) Activate again to follow references.
-- cleanup / shutdown (``close()`` at exit): latches the e-stop, lets a running loop ramp to
-  safe (at most ``shutdown_timeout_s``), stops the loop (no valve command after that), then
-  ``vent()`` and ``close()`` on the ValveIO, and destroys the topics and services.
-- an exception in any transition (and ``on_error``) ends in that same safe state, vented and
-  closed, unconfigured.
-
-``use_sim_time`` is refused (start-up: exit 2; run time: refused with the reason), see
-:mod:`bip_ros.ros.clock_guard`. ``/diagnostics`` reports every fault the driver sits in with
-how long (``safe for 12.3 s: reference stale ...``); ERROR for a latched e-stop or a control
-loop that stopped ticking, WARN for the others. While active, a reference stale for
-``reference_resubscribe_s`` with a publisher on the topic makes the driver destroy and
-recreate its subscription (at most once a period); with no publisher it says it cannot
-recover (nothing to follow).
+Lifecycle: configure opens the ValveIO (or subscribes to the sensors) and waits for one valid
+measurement; activate starts the 500 Hz loop; deactivate ramps to safe and holds it closed
+loop; cleanup / shutdown vent and close; an exception in any transition ends vented. The full
+contract (device watchdog, use_sim_time refusal, fault reporting, subscription recovery) is in
+docs/SAFETY.md, section "pam_driver in detail"; the device side is
+:mod:`bip_ros.ros.driver_device`, the ``/diagnostics`` statuses :mod:`bip_ros.ros.driver_status`.
 """
 from __future__ import annotations
 
-import importlib
 import threading
 import time
 
@@ -70,23 +43,23 @@ from bip_ros.control.limits import PressureLimiter, clamp_valve, valve_bounds
 from bip_ros.control.operator import check_token, remove_token, token_path
 from bip_ros.control.loop import DeadlineLoop
 from bip_ros.control.pid import PidController
-from bip_ros.control.validation import StampChecker, ValidationError, check_vector
+from bip_ros.control.validation import StampChecker, ValidationError
 from bip_ros.control.valve_io import ValveIO, ValveIOError
-from bip_ros.control.watchdog import SafetyState, SafetySupervisor
+from bip_ros.control.watchdog import SafetySupervisor
 from bip_ros.params import ConfigError
 from bip_ros.params.nodes.pam_driver import SPEC
 from bip_ros.ros.clock_guard import refuse_time_source
 from bip_ros.ros.commander import SingleCommander
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
-from bip_ros.ros.diagnostics import Diagnostics, inputs_status
+from bip_ros.ros.diagnostics import Diagnostics
+from bip_ros.ros.driver_device import DriverDevice
+from bip_ros.ros.driver_status import DriverStatus
 from bip_ros.ros.inputs import DropLog, InputSet, joint_values
 from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, SENSOR_QOS, STREAM_QOS
 from bip_ros.ros.operator import guard_parameters
 from bip_ros.ros.runtime import StartupError, require, run
 from bip_ros.ros.transitions import guard_transitions
-from bip_ros.sim.loopback_io import LoopbackValveIO
-from bip_ros.sim.plant import PlantParams
 
 #: run-time changes of these are operator actions (an operator token, docs/SAFETY.md)
 SAFETY_PARAMS = ('kp', 'ki', 'kd', 'reference_timeout_s', 'state_timeout_s', 'ramp_time_s',
@@ -95,25 +68,7 @@ SAFETY_PARAMS = ('kp', 'ki', 'kd', 'reference_timeout_s', 'state_timeout_s', 'ra
 COMMANDER_CHECK_PERIOD_S = 0.1
 
 
-def _load_valve_io(spec: str, names) -> ValveIO:
-    """Instantiate ``package.module:ClassName`` (a ValveIO subclass) with the muscle names."""
-    if ':' not in spec:
-        raise StartupError(f"parameter 'valve_io_class': expected 'package.module:Class', "
-                           f'got {spec!r}')
-    mod_name, cls_name = spec.split(':', 1)
-    try:
-        cls = getattr(importlib.import_module(mod_name), cls_name)
-    except (ImportError, AttributeError) as exc:
-        raise StartupError(f"parameter 'valve_io_class': cannot load {spec!r} ({exc})") from None
-    if not (isinstance(cls, type) and issubclass(cls, ValveIO)):
-        raise StartupError(f"parameter 'valve_io_class': {spec!r} is not a ValveIO subclass")
-    try:
-        return cls(names)
-    except Exception as exc:  # noqa: BLE001 - any device failure at start-up is fatal
-        raise StartupError(f'valve_io {spec!r} failed to open: {exc}') from None
-
-
-class PamDriver(LifecycleNode):
+class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
     """The pressure driver (module doc). ``valve_io``: a ValveIO used instead of the
     backend's own for the first configuration (tests); vented and closed like any other."""
 
@@ -297,70 +252,6 @@ class PamDriver(LifecycleNode):
     def valve_pub(self):
         return self._ros.get('valve_pub')
 
-    def _open_valve_io(self) -> ValveIO | None:
-        m, p = self.muscles, self.p
-        if self._given_valve_io is not None:
-            return self._given_valve_io
-        if self.backend == 'hardware':
-            require(bool(p['valve_io_class']), "backend 'hardware' needs parameter "
-                    "'valve_io_class' ('package.module:Class')")
-            return _load_valve_io(p['valve_io_class'], m.names)
-        if self.backend == 'internal':
-            try:
-                return LoopbackValveIO(m.names, PlantParams.load(), p0=m.rest_pa,
-                                       safe_pa=m.rest_pa, seed=int(p['internal_seed']))
-            except (ConfigError, FileNotFoundError) as exc:
-                raise StartupError(f'internal plant: {exc}') from None
-        return None
-
-    def _arm_device_watchdog(self) -> None:
-        """Arm the ValveIO's own command timeout (the board vents when this driver dies)."""
-        if self.valve_io is None:
-            self.device_watchdog = ('sim backend: sim_plant vents after its command_timeout_s')
-            return
-        timeout = float(self.p['device_timeout_s'])
-        try:
-            armed = bool(self.valve_io.set_command_timeout(timeout))
-        except ValveIOError as exc:
-            raise StartupError(f'valve_io set_command_timeout({timeout:g}) failed: {exc}') \
-                from None
-        name = type(self.valve_io).__name__
-        if armed:
-            self.device_watchdog = f'armed: {name} goes safe after {timeout:g} s without commands'
-        else:
-            self.device_watchdog = (f'not supported by {name}: if this driver dies the valves '
-                                    'keep their last command')
-            self.get_logger().warning(f'device watchdog {self.device_watchdog}')
-
-    def _check_sensors(self) -> None:
-        """Wait (at most ``configure_timeout_s``) for one valid pressure measurement."""
-        timeout = float(self.p['configure_timeout_s'])
-        deadline = time.monotonic() + timeout
-        lo, hi = self.p['sensor_min_pa'], self.p['sensor_max_pa']
-        why = 'nothing received'
-        while True:
-            left = deadline - time.monotonic()
-            try:
-                if self.valve_io is not None:
-                    _, pa = self.valve_io.read_pressures()
-                    check_vector(pa, self.muscles.n, 'valve_io pressures', lo=lo, hi=hi)
-                    return
-                from rclpy.wait_for_message import wait_for_message
-                ok, msg = wait_for_message(JointState, self, 'pam/sensor',
-                                           qos_profile=SENSOR_QOS, time_to_wait=max(left, 0.0))
-                if ok:
-                    joint_values(msg.name, msg.position, self.muscles, 'pam/sensor', lo=lo,
-                                 hi=hi)
-                    return
-            except (ValveIOError, ValidationError) as exc:
-                why = str(exc)
-            if time.monotonic() >= deadline:
-                source = 'the ValveIO' if self.valve_io is not None else \
-                    self.resolve_topic_name('pam/sensor')
-                raise StartupError(f'no valid pressure measurement from {source} within '
-                                   f'{timeout:g} s ({why})')
-            time.sleep(0.01)
-
     def _activate(self) -> None:
         with self._lock:
             self._ref = None
@@ -499,23 +390,6 @@ class PamDriver(LifecycleNode):
             self._meas_new = True
             self.supervisor.feed_state(now, vals)
 
-    def _read_device(self, now: float) -> None:
-        try:
-            stamp, pa = self.valve_io.read_pressures()
-        except ValveIOError as exc:
-            self.drops.drop('valve_io', 'device', str(exc), now)
-            return
-        if stamp == self._meas_stamp:
-            return
-        self._meas_stamp = stamp
-        try:
-            vals = check_vector(pa, self.muscles.n, 'valve_io pressures',
-                                lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
-        except ValidationError as exc:
-            self.drops.drop('valve_io', exc.reason, str(exc), now)
-            return
-        self._accept_measurement(now, vals)
-
     # ------------------------------------------------------------------ services
     def _on_estop(self, request, response):
         with self._lock:
@@ -633,77 +507,6 @@ class PamDriver(LifecycleNode):
                                            self.get_clock().now().to_msg()))
         except Exception as exc:  # noqa: BLE001 - context shut down under us
             self.drops.drop('publish', 'error', str(exc), time.monotonic())
-
-    # ------------------------------------------------------------------ diagnostics
-    def _diag_lifecycle(self):
-        state = self.lifecycle_state
-        text = {'active': 'active: following /pam/reference',
-                'holding': 'inactive: holding the safe pressure',
-                'inactive': 'inactive: configured, valves not commanded'}.get(state, state)
-        level = Diagnostics.OK if state == 'active' else Diagnostics.WARN
-        if self.transition_error and state == 'unconfigured':
-            level, text = Diagnostics.ERROR, f'unconfigured: {self.transition_error}'
-        return level, text, {'state': state, 'last_error': self.transition_error or 'none'}
-
-    def _diag_loop(self):
-        if self.loop is None or not self.loop.running:
-            return Diagnostics.STALE, f'not running ({self.lifecycle_state})', {
-                'valve_commands_sent': self.valve_commands_sent}
-        s = self.loop.stats.summary()
-        level = Diagnostics.OK
-        if s['rate_hz'] < 0.9 * self.p['rate_hz'] or s['errors']:
-            level = Diagnostics.WARN
-        silent = self._loop_silent_s()
-        if silent > 0.0:
-            return Diagnostics.ERROR, f'not ticking for {silent:.1f} s', {
-                **s, 'valve_commands_sent': self.valve_commands_sent}
-        return level, f'{s["rate_hz"]:.1f} Hz', {**s, 'valve_commands_sent':
-                                                  self.valve_commands_sent}
-
-    def _diag_safety(self):
-        if self.supervisor is None:
-            return Diagnostics.STALE, 'not configured', {'state': self.lifecycle_state}
-        now = time.monotonic()
-        with self._lock:
-            state = self.supervisor.state
-            faults = self.supervisor.faults(now)
-            held = self.supervisor.state_age(now)
-            c = self.limiter.counters
-            vals = {'state': state.value, 'faults': '; '.join(faults) or 'none',
-                    'clamp_hits': c.clamp_hits, 'rate_hits': c.rate_hits,
-                    'nonfinite_hits': c.nonfinite_hits, 'shape_hits': c.shape_hits,
-                    'dt_hits': c.dt_hits, 'time_to_safe_bound_s': self.time_to_safe_bound_s(),
-                    'state_for_s': round(held, 3), 'reference_link': self.reference_link,
-                    'resubscribed': self.resubscribed}
-        level = {SafetyState.OK: Diagnostics.OK, SafetyState.ESTOP: Diagnostics.ERROR}.get(
-            state, Diagnostics.WARN)
-        if faults and level is Diagnostics.OK:
-            level = Diagnostics.WARN        # a fault in its first tick, before the state moved
-        text = state.value
-        if faults:
-            text = f'{state.value} for {held:.1f} s: ' + '; '.join(faults)
-        if self.reference_link.startswith(('cannot', 'resubscribed')):
-            text += f' ({self.reference_link})'
-        return level, text, vals
-
-    def _diag_device(self):
-        level = (Diagnostics.OK if self.device_watchdog.startswith(('armed', 'sim backend'))
-                 else Diagnostics.WARN)
-        return level, self.device_watchdog, {'device_timeout_s': self.p['device_timeout_s']}
-
-    def _diag_inputs(self):
-        return inputs_status(self.inputs)
-
-    def _diag_commander(self):
-        c = self.commander
-        if c is None:
-            return Diagnostics.STALE, f'not following /pam/reference ({self.lifecycle_state})', {}
-        vals = c.status()
-        if c.fault:
-            return Diagnostics.ERROR, c.fault, vals
-        if c.faults_seen:
-            return Diagnostics.WARN, f'one publisher now; seen before: {c.first_fault}', vals
-        return Diagnostics.OK, f'{len(c.publishers)} publisher(s) on {c.topic}', vals
 
     # ------------------------------------------------------------------ shutdown
     def close(self) -> None:
