@@ -125,7 +125,9 @@ def test_topic_echo_default_qos_receives(echoes, topic):
 PARAMS_HANDSHAKE = [
     ('bip_node', 'publish_rate_hz', '5.0', True), ('bip_node', 'publish_rate_hz', '500.0', False),
     ('bip_node', 'model_path', '/nonexistent.npz', False),
-    ('pam_driver', 'kp', '2.0', True), ('pam_driver', 'rate_hz', '100.0', False),
+    # kp is a safety parameter: changing it is an operator action (docs/SAFETY.md), refused
+    # without the operator's token, with the reason
+    ('pam_driver', 'kp', '2.0', False), ('pam_driver', 'rate_hz', '100.0', False),
     ('smoother', 'alpha', '0.3', True), ('smoother', 'alpha', '2.0', False),
     ('sim_plant', 'command_timeout_s', '0.1', True), ('sim_plant', 'seed', '3', False),
     ('sim_partner', 'speed', 'slow', True), ('sim_partner', 'speed', 'turbo', False),
