@@ -38,7 +38,8 @@ from scipy.linalg.blas import dgemm
 
 from bip_ros.params import node_spec
 
-from .filter import Rollout, _basis_groups, process_noise, resolve_phase_accel_noise
+from .filter import (Rollout, _basis_groups, process_noise, resolve_phase_accel_noise,
+                     rollout_grid)
 from .model import BipModel
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
@@ -320,7 +321,7 @@ class EnsembleBipFilter:
         is the ensemble spread of the controlled DoFs at each phase.
         """
         phi, vel = self.phase, self.phase_velocity
-        phases, times = _rollout_grid(phi, vel, n_samples, time_step, lookahead_s,
+        phases, times = rollout_grid(phi, vel, n_samples, time_step, lookahead_s,
                                       int(self.config.max_rollout_samples))
         return self._evaluate(phases, times, with_std)
 
@@ -357,34 +358,3 @@ class EnsembleBipFilter:
         if with_std:
             std *= m.scale[self._ctl]
         return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
-
-
-def _rollout_grid(phi: float, vel: float, n_samples: int | None, time_step: float | None,
-                  lookahead_s: float, cap: int) -> tuple[np.ndarray, np.ndarray]:
-    """Phases and times of a roll-out, by the convention of ``BipFilter.rollout``."""
-    start = min(max(phi + vel * max(lookahead_s, 0.0), 0.0), 1.0)
-    if (n_samples is None) == (time_step is None):
-        raise ValueError('give exactly one of n_samples or time_step')
-    if n_samples is not None:
-        n = int(n_samples)
-        if n < 1:
-            raise ValueError(f'n_samples must be >= 1, got {n_samples}')
-        if n > 1:
-            phases = np.arange(n) * ((1.0 - start) / (n - 1)) + start
-            phases[-1] = 1.0
-        else:
-            phases = np.array([start])
-        if vel > 0:
-            times = (phases - phi) * (1.0 / vel)
-        else:
-            times = np.full(n, np.inf)
-            times[phases == phi] = 0.0
-        return phases, times
-    if not (math.isfinite(time_step) and time_step > 0):
-        raise ValueError(f'time_step must be > 0, got {time_step}')
-    step = vel * time_step
-    n = cap if step <= 0 else min(cap, int(math.ceil((1.0 - start) / step - 1e-9)) + 1)
-    n = max(n, 1)
-    times = lookahead_s + time_step * np.arange(n)
-    phases = np.minimum(start + step * np.arange(n), 1.0)
-    return phases, times

@@ -98,6 +98,38 @@ def process_noise(dt: float, q: float) -> np.ndarray:
     return q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
 
 
+def rollout_grid(phi: float, vel: float, n_samples: int | None, time_step: float | None,
+                  lookahead_s: float, cap: int) -> tuple[np.ndarray, np.ndarray]:
+    """Phases and times of a roll-out from ``phi`` at phase velocity ``vel`` (both filters):
+    ``n_samples`` evenly spaced in phase, or one sample every ``time_step`` s, at most ``cap``."""
+    start = min(max(phi + vel * max(lookahead_s, 0.0), 0.0), 1.0)
+    if (n_samples is None) == (time_step is None):
+        raise ValueError('give exactly one of n_samples or time_step')
+    if n_samples is not None:
+        n = int(n_samples)
+        if n < 1:
+            raise ValueError(f'n_samples must be >= 1, got {n_samples}')
+        if n > 1:
+            phases = np.arange(n) * ((1.0 - start) / (n - 1)) + start
+            phases[-1] = 1.0
+        else:
+            phases = np.array([start])
+        if vel > 0:
+            times = (phases - phi) * (1.0 / vel)
+        else:
+            times = np.full(n, np.inf)
+            times[phases == phi] = 0.0
+        return phases, times
+    if not (math.isfinite(time_step) and time_step > 0):
+        raise ValueError(f'time_step must be > 0, got {time_step}')
+    step = vel * time_step
+    n = cap if step <= 0 else min(cap, int(math.ceil((1.0 - start) / step - 1e-9)) + 1)
+    n = max(n, 1)
+    times = lookahead_s + time_step * np.arange(n)
+    phases = np.minimum(start + step * np.arange(n), 1.0)
+    return phases, times
+
+
 class BipFilter:
     """Structured EKF; feed it observed DoFs with :meth:`assimilate`, ask :meth:`rollout`."""
 
@@ -334,33 +366,8 @@ class BipFilter:
         ``time_step`` (seconds; the phase velocity maps phase to time, capped at
         ``config.max_rollout_samples``).
         """
-        phi, vel = self.phase, self.phase_velocity
-        start = min(max(phi + vel * max(lookahead_s, 0.0), 0.0), 1.0)
-        if (n_samples is None) == (time_step is None):
-            raise ValueError('give exactly one of n_samples or time_step')
-        if n_samples is not None:
-            n = int(n_samples)
-            if n < 1:
-                raise ValueError(f'n_samples must be >= 1, got {n_samples}')
-            if n > 1:
-                phases = np.arange(n) * ((1.0 - start) / (n - 1)) + start
-                phases[-1] = 1.0
-            else:
-                phases = np.array([start])
-            if vel > 0:
-                times = (phases - phi) * (1.0 / vel)
-            else:
-                times = np.full(n, np.inf)
-                times[phases == phi] = 0.0
-        else:
-            if not (math.isfinite(time_step) and time_step > 0):
-                raise ValueError(f'time_step must be > 0, got {time_step}')
-            step = vel * time_step
-            cap = int(self.config.max_rollout_samples)
-            n = cap if step <= 0 else min(cap, int(math.ceil((1.0 - start) / step - 1e-9)) + 1)
-            n = max(n, 1)
-            times = lookahead_s + time_step * np.arange(n)
-            phases = np.minimum(start + step * np.arange(n), 1.0)
+        phases, times = rollout_grid(self.phase, self.phase_velocity, n_samples, time_step,
+                                     lookahead_s, int(self.config.max_rollout_samples))
         return self._evaluate(phases, times, with_std)
 
     def _ctl_w_mat(self, widx: np.ndarray) -> np.ndarray:
