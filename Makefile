@@ -4,9 +4,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 OUT    ?= out
 # The real ROS 2 Jazzy `ros2` CLI / launch / launch_ros as wheels (not on the package index):
-# installed into the venv when this folder exists (CI has it beside the clone); without it the
-# tests marked ros2tools skip (and fail under CI=true).
-ROS2_TOOLS ?= ../shared/tools/ros2_jazzy_tools
+# installed into the venv from a folder of those wheels given as ROS2_TOOLS=DIR (.ci/run gives
+# CI's); without it the tests marked ros2tools skip (and fail under CI=true).
+ROS2_TOOLS ?=
 export PYTHONUNBUFFERED := 1
 
 .PHONY: handshake demo report test test-launch10 lint bench mutation install ros2-tools clean
@@ -31,7 +31,7 @@ ros2-tools: $(VENV)/.deps
 	    $(PY) -m pip install -q ros-jazzy-ament-index-python osrf-pycommon lark psutil pyyaml packaging catkin-pkg && \
 	    $(PY) -m pip install -q --no-deps --force-reinstall "$(ROS2_TOOLS)"/*.whl && touch $(VENV)/.ros2tools; \
 	  fi; \
-	else echo "ROS 2 tools: $(ROS2_TOOLS) not found; tests marked ros2tools will skip"; fi
+	else echo "ROS 2 tools: no wheel folder (ROS2_TOOLS=$(ROS2_TOOLS)); tests marked ros2tools will skip"; fi
 
 # Reinstall the package itself (non-editable: editable installs skip data_files), then give
 # the pip install what ros2 run / ros2 launch need (<venv>/lib/bip_ros/<node>, README).
