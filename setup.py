@@ -14,6 +14,7 @@ NODES = [
     'sim_plant',
     'recorder',
     'replayer',
+    'trajectory_player',
 ]
 
 

@@ -70,6 +70,11 @@ def default_model_path() -> Path:
     return share_dir() / 'models' / 'default_model.npz'
 
 
+def default_trajectory_library() -> Path:
+    """The shipped example trajectory library: the simulator's 12 training trajectories."""
+    return share_dir() / 'config' / 'trajectories' / 'sim_training.yaml'
+
+
 def default_bags_dir() -> Path:
     return share_dir() / 'bags'
 

@@ -21,13 +21,15 @@ import numpy as np
 from bip_ros.params import MuscleSet
 from bip_ros.control.pid import PidController, PidGains
 from bip_ros.io.recording import Recording
+from bip_ros.io.trajectory_library import ramp
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, PartnerParams, lead_goal,
                                  make_participants)
 from bip_ros.sim.plant import PamPlant, PlantParams
 from bip_ros.sim.robot import RobotModel
 
 __all__ = ['RobotPolicy', 'OpenLoopPolicy', 'Simulator', 'run_interaction', 'run_interactions',
-           'TRAINING_END_POINTS', 'STATIC_TEST_END_POINTS', 'training_trajectories',
+           'TRAINING_END_POINTS', 'STATIC_TEST_END_POINTS', 'end_pressures',
+           'training_trajectories',
            'training_set', 'static_test_set', 'bip_test_partners', 'static_lead_test_set']
 
 RobotPolicy = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -53,8 +55,7 @@ class OpenLoopPolicy:
 
     def __call__(self, t: float, hand_t: np.ndarray | None = None,
                  hand: np.ndarray | None = None) -> np.ndarray:
-        s = np.clip((t - self.t_start) / self.ramp_s, 0.0, 1.0)
-        return self.start + s * (self.end - self.start)
+        return ramp(t, self.start, self.end, self.t_start, self.ramp_s)
 
 
 @dataclass
@@ -145,21 +146,30 @@ def run_interaction(partner: Partner, robot_policy: RobotPolicy, duration_s: flo
     return run_interactions([partner], [robot_policy], duration_s, infos=infos, **kwargs)[0]
 
 
+def end_pressures(robot: RobotModel, end_points: np.ndarray, seed: int = 0,
+                  n_constant: int = 6, first_index: int = 0) -> np.ndarray:
+    """End pressures (k, n_muscles) Pa that put ``robot``'s hand at each of the
+    ``end_points`` (k, 3) m; for trajectory ``j`` (counted from ``first_index``) the
+    ``n_constant`` muscles seeded by ``(seed, j)`` keep their rest pressure (the training
+    trajectories' end postures)."""
+    n = robot.muscles.n
+    out = []
+    for j, target in enumerate(np.asarray(end_points, float).reshape(-1, 3), first_index):
+        rng = np.random.default_rng([seed, 1000 + j])
+        active = np.ones(n, bool)
+        active[rng.choice(n, size=min(n_constant, n - 1), replace=False)] = False
+        out.append(robot.handshake_pressures(target, active=active))
+    return np.asarray(out).reshape(-1, n)
+
+
 def training_trajectories(sim: Simulator, end_points: np.ndarray = TRAINING_END_POINTS,
                           seed: int = 0, n_constant: int = 6, t_start: float = 1.0,
                           ramp_s: float = 3.0) -> list[OpenLoopPolicy]:
     """Hand-crafted open-loop trajectories: rest -> pressures that put the hand at each end
-    point; per trajectory ``n_constant`` seeded muscles keep their rest pressure."""
-    out = []
-    for j, target in enumerate(np.asarray(end_points, float)):
-        rng = np.random.default_rng([seed, 1000 + j])
-        active = np.ones(sim.muscles.n, bool)
-        active[rng.choice(sim.muscles.n, size=min(n_constant, sim.muscles.n - 1),
-                          replace=False)] = False
-        end = sim.robot.handshake_pressures(target, active=active)
-        out.append(OpenLoopPolicy(np.asarray(sim.muscles.rest_pa, float).copy(), end,
-                                  t_start, ramp_s))
-    return out
+    point (:func:`end_pressures`), the :func:`bip_ros.io.trajectory_library.ramp` shape."""
+    rest = np.asarray(sim.muscles.rest_pa, float)
+    return [OpenLoopPolicy(rest.copy(), end, t_start, ramp_s)
+            for end in end_pressures(sim.robot, end_points, seed, n_constant)]
 
 
 def _repetition(params: PartnerParams, rng: np.random.Generator) -> PartnerParams:

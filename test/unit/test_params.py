@@ -29,7 +29,8 @@ def _write(tmp_path: Path, doc: dict | str, name: str = 'p.yaml') -> Path:
 # ---------------------------------------------------------------- the shipped files
 def test_every_node_has_a_spec_and_a_shipped_file():
     assert set(NODES) == {'tracker_bridge', 'sim_partner', 'bip_node', 'smoother',
-                          'pam_driver', 'sim_plant', 'recorder', 'replayer'}
+                          'pam_driver', 'sim_plant', 'recorder', 'replayer',
+                          'trajectory_player'}
     for node in NODES:
         assert paths.config_path(node).is_file(), node
     names = {p.stem for p in CONFIG_FILES}

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from bip_ros.params.nodes import (bip_node, pam_driver, recorder, replayer, sim_partner,
-                                  sim_plant, smoother, tracker_bridge)
+                                  sim_plant, smoother, tracker_bridge, trajectory_player)
 from bip_ros.params.spec import NodeSpec
 
 __all__ = ['NODES', 'node_spec']
@@ -10,7 +10,7 @@ __all__ = ['NODES', 'node_spec']
 #: node name -> its spec, in the order of the data flow
 NODES: dict[str, NodeSpec] = {m.SPEC.node: m.SPEC for m in (
     tracker_bridge, sim_partner, bip_node, smoother, pam_driver, sim_plant, recorder,
-    replayer)}
+    replayer, trajectory_player)}
 
 
 def node_spec(node: str) -> NodeSpec:
