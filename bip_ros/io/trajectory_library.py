@@ -142,9 +142,12 @@ def _check_muscle(name: str, raw: Any, times: np.ndarray, muscles: MuscleSet, j:
                   where: str) -> tuple[np.ndarray | None, list[str]]:
     """One muscle's samples against its limits and rate limit: (values or None, problems)."""
     at = f'{where}, muscle {name!r}'
-    vals = _numbers(raw)
-    if vals is None:
-        return None, [f'{at}: must be a list of numbers (Pa)']
+    if not isinstance(raw, (list, tuple)):
+        return None, [f'{at}: must be a list of numbers (Pa), one per sample']
+    for i, v in enumerate(raw):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return None, [f'{at}, sample {i}: {v!r} is not a number (Pa)']
+    vals = np.asarray(raw, dtype=float)
     if vals.size != times.size:
         return None, [f'{at}: {vals.size} samples, times_s has {times.size}']
     bad = np.flatnonzero(~np.isfinite(vals))
