@@ -185,3 +185,40 @@ def test_bad_library_fails_configure_with_one_line(make_rig, tmp_path):
     assert '\n' not in line
     assert "trajectory 'A'" in line and "muscle 'biceps_long'" in line and 'sample 2' in line
     assert player.status_values()[0] == 'fault'
+
+
+def test_sim_partner_in_follow_mode_reacts_to_the_played_trajectory(make_rig):
+    """The collection graph's partner (graph/collection.py: follow, wait_for_restart,
+    start_delay_s 0) stays at rest until restarted, then follows the hand the player moves."""
+    from geometry_msgs.msg import PointStamped
+
+    from bip_ros.ros.nodes.pam_driver import PamDriver
+    from bip_ros.ros.nodes.sim_partner import SimPartner
+    from bip_ros.sim.loopback_io import LoopbackValveIO
+    from bip_ros.sim.plant import PlantParams
+    io = LoopbackValveIO(MUSCLES.names, PlantParams.load(), p0=REST, safe_pa=REST)
+    driver = PamDriver(io, parameter_overrides=[
+        Parameter('backend', value='internal'), Parameter('autostart', value=True),
+        Parameter('reference_max_rate_hz', value=150.0)])
+    partner = SimPartner(parameter_overrides=[
+        Parameter('mode', value='follow'), Parameter('wait_for_restart', value=True),
+        Parameter('start_delay_s', value=0.0)])
+    r = PlayerRig(make_rig, '')                 # the shipped library
+    r.rig.add(driver)
+    r.rig.add(partner)
+    hands = []
+    r.rig.node.create_subscription(PointStamped, '/human/right_hand',
+                                   lambda m: hands.append((m.point.x, m.point.y, m.point.z)),
+                                   RELIABLE_QOS)
+    restart = r.rig.node.create_client(Trigger, '/sim_partner/restart')
+    assert r.rig.spin(5.0, until=lambda: len(hands) > 10)
+    rest_hand = np.array(hands[-1])
+    assert call(r.rig.ex, restart, Trigger.Request()).success
+    assert r.play('T07').success
+    assert r.rig.spin(8.0, until=lambda: float(r.value('progress')) >= 0.6)
+    robot_hand = partner.robot_hand
+    moved = np.linalg.norm(np.array(hands[-1]) - rest_hand)
+    gap = np.linalg.norm(np.array(hands[-1]) - robot_hand)
+    print(f'\nfollow partner: moved {moved:.3f} m, {gap:.3f} m from the robot hand')
+    assert moved > 0.2 and gap < 0.1
+    assert call(r.rig.ex, r.cancel_cli, Trigger.Request()).success
