@@ -215,10 +215,15 @@ def test_sim_partner_in_follow_mode_reacts_to_the_played_trajectory(make_rig):
     rest_hand = np.array(hands[-1])
     assert call(r.rig.ex, restart, Trigger.Request()).success
     assert r.play('T07').success
-    assert r.rig.spin(8.0, until=lambda: float(r.value('progress')) >= 0.6)
-    robot_hand = partner.robot_hand
+
+    def gap() -> float:
+        return float(np.linalg.norm(np.array(hands[-1]) - partner.robot_hand))
+
+    # the trajectory ramps until 4 s and holds to 10 s: the person reaches the robot hand
+    assert r.rig.spin(9.0, until=lambda: float(r.value('progress')) >= 0.45 and gap() < 0.1), \
+        f'{gap():.3f} m from the robot hand at progress {r.value("progress")}'
     moved = np.linalg.norm(np.array(hands[-1]) - rest_hand)
-    gap = np.linalg.norm(np.array(hands[-1]) - robot_hand)
-    print(f'\nfollow partner: moved {moved:.3f} m, {gap:.3f} m from the robot hand')
-    assert moved > 0.2 and gap < 0.1
+    print(f'\nfollow partner: moved {moved:.3f} m, {gap():.3f} m from the robot hand at '
+          f'progress {r.value("progress")}')
+    assert moved > 0.2 and r.state() == 'playing'
     assert call(r.rig.ex, r.cancel_cli, Trigger.Request()).success
