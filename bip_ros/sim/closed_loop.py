@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bip_ros.params import MuscleSet, node_spec
+from bip_ros.core.feasible import ReachableSet
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig
 from bip_ros.core.model import BipModel
@@ -81,6 +82,9 @@ class BipPolicyConfig:
     interaction: InteractionConfig = REPORT_INTERACTION   # start/end rules (bip_node's)
     start_at: float | None = 0.0      # request a start at this time (the go signal); None: the
     #                                   interaction starts only when the hand moves
+    compensate_lag: bool = False      # lead the roll-out by the identified lag (core.leadlag)
+    feasible: bool = False            # project each trajectory onto the reachable set
+    #                                   (core.feasible), anchored at the commanded pressure
 
     @property
     def replan_every(self) -> int:
@@ -151,6 +155,7 @@ class BipPolicy:
         self._hi = np.asarray(muscles.max_pa, float)
         self._rest = np.asarray(muscles.rest_pa, float)
         self._every = self.config.replan_every
+        self.reach = ReachableSet.load(muscles)
         self.filter = BipFilter(model, self.config.filter)
         self.smoother = AlphaBetaSmoother(self.config.alpha, self.config.beta)
         self.reset()
