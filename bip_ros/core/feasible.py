@@ -29,7 +29,7 @@ import numpy as np
 
 __all__ = ['ReachableSet', 'project', 'outside_mask', 'clipped_std']
 
-TOL_PA = 1e-6        # slack of the feasibility check (rounding only)
+TOL_PA = 1.0         # slack of the feasibility check (Pa): rounding, float32 storage
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ import numpy as np
 from .feasible import ReachableSet, outside_mask
 
 __all__ = ['Trajectory', 'predicted_at', 'moving_window', 'xcorr_lag', 'LagStats',
-           'lag_stats', 'outside_share', 'anchor_at']
+           'lag_stats', 'outside_share']
 
 
 @dataclass(frozen=True)
@@ -128,34 +128,32 @@ class LagStats:
         return self.n_outside / self.n_samples if self.n_samples else 0.0
 
 
-def anchor_at(ref_t: np.ndarray, ref: np.ndarray, stamp: float) -> tuple[np.ndarray, float] | None:
-    """The commanded pressure in force at ``stamp`` and its age (s); None before the first."""
-    k = int(np.searchsorted(np.asarray(ref_t, float), stamp + 1e-9, side='right')) - 1
-    if k < 0:
-        return None
-    return np.asarray(ref[k], float), float(stamp - ref_t[k])
-
-
 def outside_share(trajs: list[Trajectory], reach: ReachableSet,
-                  ref_t: np.ndarray | None = None,
-                  ref: np.ndarray | None = None) -> tuple[int, int]:
-    """``(outside, total)`` published samples outside ``reach``; with the commanded stream
-    (``ref_t``, ``ref``) each trajectory's first point is checked from the pressure commanded
-    at its stamp too."""
+                  start: np.ndarray | None = None) -> tuple[int, int]:
+    """``(outside, total)`` published samples outside ``reach``. Each trajectory's first point
+    is checked from where the previous published trajectory puts the robot at its stamp
+    (the commanded pressure the new one takes over from; ``start``, the rest pressures, for
+    the first; None: not checked)."""
     bad = total = 0
+    prev: Trajectory | None = None
     for tr in trajs:
-        anc = None if ref_t is None else anchor_at(ref_t, ref, tr.stamp)
-        mask = outside_mask(tr.times, tr.values, reach, None if anc is None else anc[0],
-                            0.0 if anc is None else anc[1] + float(tr.times[0]))
+        if prev is None:
+            anc, dt = start, float(tr.times[0])
+        else:
+            anc = np.array([np.interp(tr.stamp - prev.stamp, prev.times, prev.values[:, j])
+                            for j in range(prev.values.shape[1])])
+            dt = float(tr.times[0])
+        mask = outside_mask(tr.times, tr.values, reach, anc, dt)
         bad += int(mask.sum())
         total += mask.size
+        prev = tr
     return bad, total
 
 
 def lag_stats(trajs: list[Trajectory], state_t: np.ndarray, state: np.ndarray,
               span: tuple[float, float], min_span_pa: float = 20e3, max_lag_s: float = 1.0,
-              reach: ReachableSet | None = None, ref_t: np.ndarray | None = None,
-              ref: np.ndarray | None = None) -> LagStats:
+              reach: ReachableSet | None = None,
+              start: np.ndarray | None = None) -> LagStats:
     """Lag per moving muscle, RMSE over ``span`` (the interaction, s) and, with ``reach``, the
     published samples outside it."""
     state_t = np.asarray(state_t, float)
@@ -178,5 +176,5 @@ def lag_stats(trajs: list[Trajectory], state_t: np.ndarray, state: np.ndarray,
             lag[j], corr[j] = xcorr_lag(tg, pg[:, j], mg[:, j], win, max_lag_s)
     out = LagStats(lag, corr, moving, rmse)
     if reach is not None:
-        out.n_outside, out.n_samples = outside_share(trajs, reach, ref_t, ref)
+        out.n_outside, out.n_samples = outside_share(trajs, reach, start)
     return out

@@ -49,7 +49,7 @@ def interaction_lag(rec, history, reach: ReachableSet, duration_s: float) -> Lag
     trajs = trajectories(history)
     t0 = trajs[0].stamp if trajs else 0.0
     return lag_stats(trajs, rec.state_t, rec.state, (t0, duration_s), reach=reach,
-                     ref_t=rec.reference_t, ref=rec.reference)
+                     start=np.asarray(rec.reference[0], float))
 
 
 def summarize_runs(runs: list[RunLag]) -> dict[str, dict[str, float]]:

@@ -27,16 +27,19 @@ predicted trajectory, and the interaction's start/end ``events``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from bip_ros.params import MuscleSet, node_spec
 from bip_ros.core.feasible import ReachableSet
 from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.leadlag import LagModel, sample_led, sample_trajectory
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.smoother import AlphaBetaSmoother
+from bip_ros.core.shaping import shape_trajectory
+from bip_ros.sim.lag_id import resolve_lag
 
 __all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'REPORT_INTERACTION', 'BipPolicyConfig', 'InferenceStep',
            'PolicyHistory', 'BipPolicy']
@@ -82,9 +85,11 @@ class BipPolicyConfig:
     interaction: InteractionConfig = REPORT_INTERACTION   # start/end rules (bip_node's)
     start_at: float | None = 0.0      # request a start at this time (the go signal); None: the
     #                                   interaction starts only when the hand moves
-    compensate_lag: bool = False      # lead the roll-out by the identified lag (core.leadlag)
-    feasible: bool = False            # project each trajectory onto the reachable set
-    #                                   (core.feasible), anchored at the commanded pressure
+    compensate_lag: bool = False      # sample the trajectory ahead by the identified lag
+    #                                   (core.leadlag; the smoother node's compensate_lag)
+    feasible: bool = False            # project each trajectory onto the reachable set from
+    #                                   the previous one at its stamp (core.feasible; bip_node)
+    lag: LagModel | None = None       # the lag to lead by; None: the model's (or the plant's)
 
     @property
     def replan_every(self) -> int:
@@ -156,6 +161,7 @@ class BipPolicy:
         self._rest = np.asarray(muscles.rest_pa, float)
         self._every = self.config.replan_every
         self.reach = ReachableSet.load(muscles)
+        self.lag = self.config.lag if self.config.lag is not None else resolve_lag(model, muscles)
         self.filter = BipFilter(model, self.config.filter)
         self.smoother = AlphaBetaSmoother(self.config.alpha, self.config.beta)
         self.reset()
@@ -231,6 +237,10 @@ class BipPolicy:
     def _replan(self, t: float) -> None:
         f, cfg = self.filter, self.config
         r = f.rollout(time_step=cfg.trajectory_step_s, lookahead_s=cfg.lookahead_s)
+        values, _ = shape_trajectory(r.times, r.controlled, None, None,
+                                     self.reach if cfg.feasible else None,
+                                     (self._target(t), 0.0))
+        r = replace(r, controlled=values)
         self._traj = (t, r.times, r.controlled)
         keep = cfg.record_trajectories
         self.history.steps.append(InferenceStep(
@@ -238,20 +248,15 @@ class BipPolicy:
             r.times if keep else None, r.phases if keep else None,
             r.controlled.astype(np.float32) if keep else None))
 
-    def _target(self, t: float) -> np.ndarray:
+    def _target(self, t: float, lead_s: np.ndarray | None = None) -> np.ndarray:
+        """The latest trajectory at ``t`` (each muscle ``lead_s`` later; the rest pressures
+        without one): what the smoother node samples."""
         if self._traj is None:
             return self._rest
         stamp, times, values = self._traj
-        if times.shape[0] == 1:
-            return values[0]
-        tau = t - stamp
-        k = int(np.searchsorted(times, tau, side='right'))
-        if k <= 0:
-            return values[0]
-        if k >= times.shape[0]:
-            return values[-1]
-        w = (tau - times[k - 1]) / (times[k] - times[k - 1])
-        return values[k - 1] + w * (values[k] - values[k - 1])
+        if lead_s is None:
+            return sample_trajectory(times, values, t - stamp)
+        return sample_led(times, values, t - stamp, lead_s)
 
     def __call__(self, t: float, hand_t: np.ndarray, hand: np.ndarray) -> np.ndarray:
         hand_t = np.asarray(hand_t, float)
@@ -264,7 +269,7 @@ class BipPolicy:
         self._request_due_start(t)
         dt = 0.0 if self._last_call_t is None else t - self._last_call_t
         self._last_call_t = t
-        target = self._target(t)
+        target = self._target(t, self.lag.lead_s if self.config.compensate_lag else None)
         self.history.ref_t.append(t)
         self.history.target.append(np.asarray(target, float).copy())
         if dt > 0:
