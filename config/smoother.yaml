@@ -7,6 +7,8 @@ smoother:
     alpha: 0.5                  # AlphaBetaSmoother, (0, 1]
     beta: 0.1                   # [0, 4 - 2 alpha)
     max_rate_fraction: 0.5      # x max_rate_pa_per_s; < 1 keeps the driver's limiter idle
+    compensate_lag: true        # sample ahead by the identified dead time + lag per muscle
+    lag_model_path: ''          # its control_lag; empty: the default model (else the plant's)
     trajectory_timeout_s: 1.0   # no new trajectory for this long: glide to rest
     require_tracking: true      # rest until /human/tracking is True
     max_future_s: 0.2           # drop trajectories stamped further ahead

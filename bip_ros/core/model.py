@@ -91,6 +91,17 @@ class BipModel:
     info: dict = field(default_factory=dict)
     phase_accel_noise: float | None = None   # tuned phase process noise (1/s^3); None: untuned
     noise_tuning: dict = field(default_factory=dict)   # how the noise was chosen (CV record)
+    # the pressure chain's identified lag (``core.leadlag.LagModel.to_dict``; optional header
+    # key ``control_lag``, ``bip-ros identify-lag``); empty: none (the plant model's is used)
+    control_lag: dict = field(default_factory=dict)
+
+    @property
+    def lag(self):
+        """The identified ``LagModel`` of the controlled DoFs, or None."""
+        if not self.control_lag:
+            return None
+        from .leadlag import LagModel
+        return LagModel.from_dict(self.control_lag)
 
     # ------------------------------------------------------------------ derived layout
     @property
@@ -284,6 +295,14 @@ class BipModel:
         q = self.phase_accel_noise
         if q is not None and not (math.isfinite(q) and q >= 0):
             raise ModelError(f'phase_accel_noise must be a finite number >= 0, got {q}')
+        if self.control_lag:
+            try:
+                n_lag = self.lag.n
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ModelError(f'control_lag: {exc}') from None
+            if n_lag != len(self.controlled_idx):
+                raise ModelError(f'control_lag has {n_lag} muscles, the model controls '
+                                 f'{len(self.controlled_idx)}')
         if not np.allclose(self.cov_w, self.cov_w.T, rtol=1e-10, atol=1e-12):
             raise ModelError('cov_w is not symmetric')
         try:
@@ -302,6 +321,7 @@ class BipModel:
             'n_demos': self.n_demos, 'shrinkage': self.shrinkage,
             'training': self.training, 'info': self.info,
             'phase_accel_noise': self.phase_accel_noise, 'noise_tuning': self.noise_tuning,
+            **({'control_lag': self.control_lag} if self.control_lag else {}),
         }
 
     def save(self, path: str | Path) -> Path:
@@ -360,7 +380,8 @@ class BipModel:
                 info=dict(header.get('info', {})),
                 phase_accel_noise=(None if header.get('phase_accel_noise') is None
                                    else float(header['phase_accel_noise'])),
-                noise_tuning=dict(header.get('noise_tuning') or {}))
+                noise_tuning=dict(header.get('noise_tuning') or {}),
+                control_lag=dict(header.get('control_lag') or {}))
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(f'{path}: bad model header field ({type(exc).__name__}: {exc})') from None
         try:

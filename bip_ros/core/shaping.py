@@ -13,7 +13,7 @@ import numpy as np
 from .feasible import ReachableSet, clipped_std, project
 from .leadlag import LagModel, lead
 
-__all__ = ['shape_trajectory']
+__all__ = ['shape_trajectory', 'TrajectoryShaper']
 
 
 def shape_trajectory(times: np.ndarray, values: np.ndarray, std: np.ndarray | None,
@@ -38,3 +38,36 @@ def shape_trajectory(times: np.ndarray, values: np.ndarray, std: np.ndarray | No
     if s is None and np.array_equal(out, v):
         return out, None
     return out, clipped_std(v, out, s)
+
+
+class TrajectoryShaper:
+    """The feasibility projection of a stream of published trajectories: each one starts from
+    where the previous one puts the robot at its stamp (the rest pressures for the first of
+    an interaction, :meth:`reset`). Used by bip_node and the closed-loop simulator."""
+
+    def __init__(self, reach: ReachableSet, rest: np.ndarray) -> None:
+        self.reach = reach
+        self.rest = np.asarray(rest, float)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new interaction: the next trajectory starts from rest."""
+        self._prev: tuple[float, np.ndarray, np.ndarray] | None = None
+
+    def anchor(self, stamp: float) -> np.ndarray:
+        """Where the last published trajectory puts the robot at ``stamp`` (rest before one)."""
+        if self._prev is None:
+            return self.rest.copy()
+        t0, times, values = self._prev
+        tau = stamp - t0
+        return np.array([np.interp(tau, times, values[:, j]) for j in range(values.shape[1])])
+
+    def __call__(self, stamp: float, times: np.ndarray, values: np.ndarray,
+                 std: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The feasible ``(values, std)`` of the trajectory stamped ``stamp`` (s); remembered
+        as the next one's anchor."""
+        times = np.asarray(times, float)
+        out, s = shape_trajectory(times, values, std, None, self.reach,
+                                  (self.anchor(stamp), 0.0))
+        self._prev = (float(stamp), times.copy(), out.copy())
+        return out, s

@@ -38,7 +38,7 @@ from bip_ros.core.leadlag import LagModel, sample_led, sample_trajectory
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.smoother import AlphaBetaSmoother
-from bip_ros.core.shaping import shape_trajectory
+from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.sim.lag_id import resolve_lag
 
 __all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'REPORT_INTERACTION', 'BipPolicyConfig', 'InferenceStep',
@@ -161,6 +161,7 @@ class BipPolicy:
         self._rest = np.asarray(muscles.rest_pa, float)
         self._every = self.config.replan_every
         self.reach = ReachableSet.load(muscles)
+        self.shaper = TrajectoryShaper(self.reach, self._rest)
         self.lag = self.config.lag if self.config.lag is not None else resolve_lag(model, muscles)
         self.filter = BipFilter(model, self.config.filter)
         self.smoother = AlphaBetaSmoother(self.config.alpha, self.config.beta)
@@ -171,6 +172,7 @@ class BipPolicy:
         idle (started again at ``config.start_at``)."""
         self.filter.reset()
         self.smoother.reset(self._rest)
+        self.shaper.reset()
         self.history = PolicyHistory()
         self.interaction = Interaction(self.config.interaction)
         self._start_pending = self.config.start_at
@@ -195,6 +197,7 @@ class BipPolicy:
             self._traj = None
             return
         self.filter.reset()
+        self.shaper.reset()
         prev = None
         for stamp, y in ev.samples:
             dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
@@ -237,10 +240,8 @@ class BipPolicy:
     def _replan(self, t: float) -> None:
         f, cfg = self.filter, self.config
         r = f.rollout(time_step=cfg.trajectory_step_s, lookahead_s=cfg.lookahead_s)
-        values, _ = shape_trajectory(r.times, r.controlled, None, None,
-                                     self.reach if cfg.feasible else None,
-                                     (self._target(t), 0.0))
-        r = replace(r, controlled=values)
+        if cfg.feasible:
+            r = replace(r, controlled=self.shaper(t, r.times, r.controlled)[0])
         self._traj = (t, r.times, r.controlled)
         keep = cfg.record_trajectories
         self.history.steps.append(InferenceStep(

@@ -25,6 +25,10 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       'observation (30 Hz) instead', dynamic=True),
     P('lookahead_s', 'float', 0.0, 'trajectory starts this far ahead of the current phase',
       's', 0.0, 2.0, dynamic=True),
+    P('feasible_trajectory', 'bool', True, 'project every trajectory onto the reachable set '
+      '(muscle limits, plant slew and smoother rate limit) from the previous one at its stamp; '
+      'std of the prediction incl. the clipped part on bip/trajectory_std '
+      '(bip_ros.core.feasible)', dynamic=True),
     P('trajectory_dt', 'float', 0.1, 'time between trajectory points (the smoother samples '
       'it at 10 Hz)', 's', 0.01, 1.0, dynamic=True),
     P('max_trajectory_points', 'int', 100, 'cap on the points of one trajectory (10 s at '

@@ -11,6 +11,12 @@ SPEC = NodeSpec('smoother', MUSCLE_PARAMS + (
       dynamic=True),
     P('max_rate_fraction', 'float', 0.5, 'rate limit as a fraction of max_rate_pa_per_s (< 1 '
       "keeps the driver's limiter idle)", '', 1e-3, 1.0, read_only=True),
+    P('compensate_lag', 'bool', True, "sample each muscle's trajectory ahead by its identified "
+      'dead time + lag (bip_ros.core.leadlag), so the measured pressure meets the prediction '
+      'on time', dynamic=True),
+    P('lag_model_path', 'str', '', 'model file whose control_lag is used (bip-ros '
+      'identify-lag); empty: the default model; without one: identified on the plant model',
+      read_only=True),
     P('trajectory_timeout_s', 'float', 1.0, 'no new trajectory for this long: glide to rest',
       's', 0.01, 60.0, dynamic=True),
     P('require_tracking', 'bool', True, 'glide to rest until /human/tracking is True',

@@ -2,7 +2,9 @@
 
 Keeps the latest valid ``/bip/trajectory`` (muscle names, Pa, ``time_from_start`` relative to
 ``header.stamp``); every tick (``rate_hz``, an rclpy timer) it evaluates the trajectory at the
-current time (linear interpolation by time, held at the first/last point outside), runs
+current time (linear interpolation by time, held at the first/last point outside; with
+``compensate_lag`` each muscle ahead by its identified dead time + lag, see
+:func:`load_lead`), runs
 :class:`bip_ros.core.smoother.AlphaBetaSmoother`, then a :class:`PressureLimiter` (rate limit
 ``max_rate_fraction`` x the muscle's ``max_rate_pa_per_s`` and the muscle's [min, max]) and
 publishes ``/pam/reference``.
@@ -26,6 +28,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros.control.limits import PressureLimiter
 from bip_ros.control.validation import StampChecker, ValidationError, check_names
+from bip_ros.core.leadlag import sample_led
 from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.params.nodes.smoother import SPEC
 from bip_ros.ros.commander import SingleCommander
@@ -46,6 +49,22 @@ def evaluate(times: np.ndarray, positions: np.ndarray, t: float) -> np.ndarray:
     k = int(np.searchsorted(times, t, side='right'))
     w = (t - times[k - 1]) / (times[k] - times[k - 1])
     return (1.0 - w) * positions[k - 1] + w * positions[k]
+
+
+def load_lead(model_path: str, muscles) -> np.ndarray:
+    """Per-muscle lead (s) of the lag compensation: the ``control_lag`` of ``model_path`` (the
+    default model when empty) or, without one, the plant model's (``sim.lag_id``)."""
+    from bip_ros import paths
+    from bip_ros.core.model import BipModel, ModelError
+    from bip_ros.sim.lag_id import resolve_lag
+    try:
+        model = BipModel.load(model_path or paths.default_model_path())
+    except (ModelError, OSError):
+        model = None
+    lag = resolve_lag(model, muscles)
+    if lag.n != muscles.n:
+        raise ValueError(f'lag model has {lag.n} muscles, the muscle set {muscles.n}')
+    return lag.lead_s
 
 
 def _check_alpha_beta(alpha: float, beta: float) -> str | None:
@@ -80,6 +99,8 @@ class Smoother(Node):
         self.limiter = PressureLimiter(m.min_pa, m.max_pa, m.max_rate_pa_s * self.max_rate_fraction,
                                        m.rest_pa, max_dt_s=max(0.05, 3.0 / self.rate_hz))
         self.ab = AlphaBetaSmoother(self.alpha, self.beta)
+        self.compensate_lag = p['compensate_lag']
+        self.lead_s = load_lead(p['lag_model_path'], m)
         self.ab.reset(m.rest_pa)
         self.drops = DropLog(self)
         self.inputs = InputSet(self, self.drops)
@@ -121,6 +142,8 @@ class Smoother(Node):
                 self.trajectory_timeout_s = value
             elif name == 'require_tracking':
                 self.require_tracking = value
+            elif name == 'compensate_lag':
+                self.compensate_lag = value
 
     # ------------------------------------------------------------------ inputs
     @property
@@ -191,6 +214,8 @@ class Smoother(Node):
             return rest
         stamp, times, pos = self._traj
         self.mode = 'follow'
+        if self.compensate_lag:
+            return sample_led(times, pos, now_ros - stamp, self.lead_s)
         return evaluate(times, pos, now_ros - stamp)
 
     def _tick(self) -> None:
