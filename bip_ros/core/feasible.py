@@ -121,11 +121,11 @@ def outside_mask(times: np.ndarray, values: np.ndarray, reach: ReachableSet,
                  anchor: np.ndarray | None = None, anchor_dt: float = 0.0,
                  tol_pa: float = TOL_PA) -> np.ndarray:
     """(N, n) True where a sample is outside the limits or not reachable from the previous
-    sample (the first from ``anchor``, ``anchor_dt`` s before it)."""
+    sample (the first from ``anchor``, clamped to the limits, ``anchor_dt`` s before it)."""
     v = np.asarray(values, float)
     bad = ~np.isfinite(v) | (v < reach.lo - tol_pa) | (v > reach.hi + tol_pa)
     prev = np.vstack([np.full((1, reach.n), np.nan) if anchor is None
-                      else np.asarray(anchor, float)[None], v[:-1]])
+                      else np.clip(np.asarray(anchor, float), reach.lo, reach.hi)[None], v[:-1]])
     dts = _steps(times, None if anchor is None else anchor_dt)[:, None]
     with np.errstate(invalid='ignore'):
         d = v - prev

@@ -39,7 +39,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros import paths
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
+from bip_ros.core.feasible import ReachableSet
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
+from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.params.nodes.bip_node import SPEC
 from bip_ros.ros.convert import TrajectoryBuilder, now_sec, phase_state, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
@@ -160,6 +162,9 @@ class BipNode(LifecycleNode):
         self.builder = TrajectoryBuilder(self.muscles.names)
         self.pub_traj = self.create_lifecycle_publisher(JointTrajectory, 'bip/trajectory',
                                                         COMMAND_QOS)
+        self.pub_traj_std = self.create_lifecycle_publisher(JointTrajectory, 'bip/trajectory_std',
+                                                            RELIABLE_QOS)
+        self.shaper = TrajectoryShaper(ReachableSet.load(self.muscles), self.muscles.rest_pa)
         self.pub_phase = self.create_lifecycle_publisher(JointState, 'bip/phase', RELIABLE_QOS)
         self.pub_phase_array = self.create_lifecycle_publisher(   # deprecated layout
             Float64MultiArray, 'bip/phase_array', RELIABLE_QOS)
@@ -185,7 +190,8 @@ class BipNode(LifecycleNode):
     def _destroy_entities(self) -> None:
         if getattr(self, 'pub_traj', None) is None:
             return
-        for pub in (self.pub_traj, self.pub_phase, self.pub_phase_array, self.pub_active):
+        for pub in (self.pub_traj, self.pub_traj_std, self.pub_phase, self.pub_phase_array,
+                    self.pub_active):
             self.destroy_lifecycle_publisher(pub)
         self.destroy_subscription(self.sub_hand)
         self.destroy_subscription(self.sub_tracking)
@@ -259,6 +265,7 @@ class BipNode(LifecycleNode):
                                    f'{ev.detail}) at phase {self.filter.phase:.3f}')
             return
         self.filter.reset()
+        self.shaper.reset()             # the first trajectory starts from rest
         self.interactions += 1
         prev = None
         for stamp, y in ev.samples:
@@ -334,19 +341,29 @@ class BipNode(LifecycleNode):
         if self.active and self.fresh and not self.p['publish_on_observation']:
             self._publish_trajectory()
 
-    def build_trajectory(self, stamp) -> JointTrajectory:
-        """The rollout from the current phase to 1 as a JointTrajectory stamped ``stamp``."""
+    def build_trajectory(self, stamp) -> tuple[JointTrajectory, JointTrajectory | None]:
+        """The rollout from the current phase to 1 as a JointTrajectory stamped ``stamp`` and,
+        with ``feasible_trajectory``, its projection onto the reachable set + the std one."""
+        feasible = bool(self.p['feasible_trajectory'])
         r = self.filter.rollout(time_step=float(self.p['trajectory_dt']),
-                                lookahead_s=float(self.p['lookahead_s']))
+                                lookahead_s=float(self.p['lookahead_s']), with_std=feasible)
         n = min(len(r.times), int(self.p['max_trajectory_points']))
         pos = np.clip(r.controlled[:n], self.muscles.min_pa, self.muscles.max_pa)
-        return self.builder.build(r.times[:n], pos, stamp)
+        if not feasible:
+            return self.builder.build(r.times[:n], pos, stamp), None
+        t_stamp = stamp_to_sec(stamp) if stamp is not None else now_sec(self)
+        pos, std = self.shaper(t_stamp, r.times[:n], r.controlled[:n],
+                               None if r.controlled_std is None else r.controlled_std[:n])
+        return (self.builder.build(r.times[:n], pos, stamp),
+                None if std is None else self.builder.build(r.times[:n], std, stamp))
 
     def _publish_trajectory(self) -> None:
         t0 = time.perf_counter()
         # stamped with the last observation's stamp: the rollout's times count from it
-        msg = self.build_trajectory(self._hand_stamp_msg)
+        msg, std = self.build_trajectory(self._hand_stamp_msg)
         self.pub_traj.publish(msg)
+        if std is not None:
+            self.pub_traj_std.publish(std)
         self._build_times.append((time.perf_counter() - t0) * 1e3)
         self.traj_rate.tick()
         self.fresh = False

@@ -1,0 +1,89 @@
+"""Measuring and identifying the control lag (core/lag.py, core/leadlag.py, sim/lag_id.py)."""
+import numpy as np
+import pytest
+
+from bip_ros.core.lag import Trajectory, lag_stats, predicted_at, xcorr_lag
+from bip_ros.core.leadlag import LagModel, fopdt_response, identify, lead, sample_led
+
+
+def _ramp(t, t0=1.0, dur=1.0, lo=1.5e5, hi=2.5e5):
+    return lo + (hi - lo) * np.clip((t - t0) / dur, 0, 1)
+
+
+@pytest.mark.parametrize('shift', [0.0, 0.047, 0.12])
+def test_xcorr_recovers_a_known_shift(shift):
+    t = np.arange(0, 5, 0.01)
+    pred = _ramp(t)
+    meas = _ramp(t - shift) + np.random.default_rng(0).normal(0, 800, t.size)
+    lag, corr = xcorr_lag(t, pred, meas, (0.5, 2.6))
+    assert lag == pytest.approx(shift, abs=0.01)
+    assert corr > 0.99
+
+
+def test_lag_stats_reports_moving_muscles_and_rmse():
+    t = np.arange(0, 5, 0.01)
+    pred = np.column_stack([_ramp(t), np.full(t.size, 1e5)])
+    meas = np.column_stack([_ramp(t - 0.1), np.full(t.size, 1e5)])
+    st = lag_stats([Trajectory(0.0, t, pred)], t, meas, (0.0, 5.0))
+    assert st.moving.tolist() == [True, False]
+    assert st.lag_s[0] == pytest.approx(0.1, abs=0.01)
+    assert st.rmse_pa > 0
+    np.testing.assert_allclose(predicted_at([Trajectory(0.0, t, pred)], t, 2), pred)
+
+
+def test_identify_recovers_fopdt():
+    dt = 0.01
+    t = np.arange(0, 6, dt)
+    u = np.column_stack([_ramp(t, 1.0, 0.5), _ramp(t, 2.0, 1.5, 1e5, 3e5)])
+    y = np.column_stack([fopdt_response(u[:, :1], dt, 0.04, 0.08),
+                         fopdt_response(u[:, 1:], dt, 0.02, 0.12)])
+    lm = identify([(t, u, t, y)], 2)
+    np.testing.assert_allclose(lm.dead_time_s, [0.04, 0.02], atol=0.011)
+    np.testing.assert_allclose(lm.tau_s, [0.08, 0.12], atol=0.011)
+
+
+def test_lead_shifts_each_muscle():
+    t = np.arange(0, 3, 0.1)
+    v = np.column_stack([t, 2 * t])
+    out = lead(t, v, np.array([0.2, 0.0]))
+    np.testing.assert_allclose(out[:-2, 0], t[:-2] + 0.2)
+    np.testing.assert_allclose(out[:, 1], 2 * t)
+    np.testing.assert_allclose(sample_led(t, v, 1.0, np.array([0.2, 0.0])), [1.2, 2.0])
+
+
+def test_model_round_trip_with_and_without_control_lag(tmp_path):
+    from bip_ros import paths
+    from bip_ros.core.model import BipModel, ModelError
+    m = BipModel.load(paths.default_model_path())
+    assert m.lag is None                        # the shipped model: none (old files load)
+    n = len(m.controlled_idx)
+    m.control_lag = LagModel(np.full(n, 0.03), np.full(n, 0.06), 'test').to_dict()
+    back = BipModel.load(m.save(tmp_path / 'm.npz'))
+    np.testing.assert_allclose(back.lag.lead_s, 0.09)
+    m.control_lag = LagModel(np.zeros(2), np.zeros(2)).to_dict()
+    with pytest.raises(ModelError):
+        m.validate()
+
+
+def test_plant_identification_matches_the_measured_chain():
+    """The default (no lag in the model) is identified on the plant model: its lead lies
+    between the plant's own dead time and dead time + largest tau + a reference period."""
+    from bip_ros.sim.lag_id import identify_from_plant
+    from bip_ros.sim.plant import PlantParams
+    p = PlantParams.load()
+    lm = identify_from_plant()
+    assert np.all(lm.lead_s >= p.dead_time_s)
+    assert np.all(lm.lead_s <= p.dead_time_s + max(p.tau_s) + 0.1)
+
+
+def test_compensation_reduces_the_closed_loop_lag():
+    from bip_ros import paths
+    from bip_ros.core.model import BipModel
+    from bip_ros.experiment.lag import measure, summarize_runs
+    from bip_ros.sim.protocol import Simulator
+    model = BipModel.load(paths.default_model_path())
+    sim = Simulator.load(0)
+    off = summarize_runs(measure(model, sim, False, n_new=1, speeds=('normal',)))['normal']
+    on = summarize_runs(measure(model, sim, True, n_new=1, speeds=('normal',)))['normal']
+    assert on['lag_s'] < 0.7 * off['lag_s']
+    assert on['rmse_pa'] < off['rmse_pa']
