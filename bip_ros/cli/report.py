@@ -32,6 +32,10 @@ def add_parser(sub) -> None:
     p.add_argument('--phase-accel-noise', type=float, default=None, metavar='Q',
                    help='phase-acceleration noise of the closed-loop filter (1/s^3; default '
                         'sim.closed_loop.DEFAULT_PHASE_ACCEL_NOISE)')
+    p.add_argument('--lag-features', choices=('on', 'off'), default=None,
+                   help='lag compensation + feasibility projection in the core closed loop '
+                        "(default: the graph's defaults, smoother compensate_lag and bip_node "
+                        'feasible_trajectory)')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
     p.set_defaults(func=cmd_report)
 
@@ -61,7 +65,9 @@ def cmd_report(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     try:
         result = build_report(out, quick=args.quick, seed=args.seed, phase_accel_noise=q,
-                              log=None if args.quiet else _log, graph=graph)
+                              log=None if args.quiet else _log, graph=graph,
+                              lag_features=None if args.lag_features is None
+                              else args.lag_features == 'on')
     except RuntimeError as exc:
         if graph is None:
             raise

@@ -21,7 +21,7 @@ from bip_ros.core.feasible import ReachableSet
 from bip_ros.core.lag import LagStats, Trajectory, lag_stats, predicted_at
 
 __all__ = ['RunLag', 'trajectories', 'interaction_lag', 'summarize_runs', 'measure',
-           'lag_interactions', 'plot_lag', 'MEASURE_SPEEDS']
+           'lag_interactions', 'plot_lag', 'lag_section', 'lag_markdown', 'MEASURE_SPEEDS']
 
 MEASURE_SPEEDS = ('fast', 'normal', 'slow')
 
@@ -137,3 +137,47 @@ def plot_lag(path: Path, before: RunLag, after: RunLag, names) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def lag_section(out: Path, exp, lag_features: bool | None) -> dict:
+    """The report's lag section: the run's own BIP interactions (as run) and a before/after
+    comparison on new partners (one per speed, features off / on), with the figure."""
+    reach = ReachableSet.load(exp.sim.muscles)
+    items = lag_interactions(exp.items, reach, exp.size.duration_s)
+    off = measure(exp.model, exp.sim, False, seed=exp.seed, n_new=1,
+                  duration_s=exp.size.duration_s)
+    on = measure(exp.model, exp.sim, True, seed=exp.seed, n_new=1,
+                 duration_s=exp.size.duration_s)
+    pick = next(k for k, r in enumerate(off) if r.speed == 'normal')
+    fig = plot_lag(Path(out) / 'lag.png', off[pick], on[pick], exp.sim.muscles.names)
+    return {'features': 'default' if lag_features is None else
+            ('on' if lag_features else 'off'), 'interactions': items,
+            'off': summarize_runs(off), 'on': summarize_runs(on), 'figure': fig.name}
+
+
+def _cells(r: dict) -> str:
+    return (f'{r["lag_s"] * 1e3:.0f} ms | {r["rmse_pa"] / 1e3:.2f} kPa | '
+            f'{int(r["outside"])} / {int(r["samples"])} | {r["ttc"]:.3f} | '
+            f'{r["final_phase_min"]:.3f}')
+
+
+def lag_markdown(lag: dict | None) -> list[str]:
+    """The markdown of :func:`lag_section`'s result (nothing without one)."""
+    if not lag:
+        return []
+    head = ('| | speed | lag (moving muscles, median) | RMSE pred vs meas | samples outside '
+            'the reachable set | TTC | min final phase |')
+    lines = ['## Control lag and physical constraints (issue 13)', '',
+             'Lag: cross-correlation of the published prediction with the measured pressure '
+             'over the moving period, median over the muscles that move; RMSE over the '
+             'interaction, all muscles (the sensor noise alone is 0.8 kPa); reachable set: '
+             'muscle limits, plant slew and smoother rate limit (bip_ros.core.feasible).', '',
+             f'This run\'s BIP interactions (features {lag["features"]}):', '', head,
+             '|---|---|---|---|---|---|---|']
+    lines += [f'| run | {sp} | {_cells(r)} |' for sp, r in lag['interactions'].items()]
+    lines += ['', 'New partners, without / with lag compensation + feasibility:', '', head,
+              '|---|---|---|---|---|---|---|']
+    for key in ('off', 'on'):
+        lines += [f'| {key} | {sp} | {_cells(r)} |' for sp, r in lag[key].items()]
+    lines += ['', f'![lag]({lag["figure"]})', '']
+    return lines

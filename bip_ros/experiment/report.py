@@ -13,6 +13,7 @@ from bip_ros.experiment.claims import ClaimInputs, ClaimResult, evaluate_claims
 from bip_ros.experiment.correlations import correlation_data
 from bip_ros.experiment.evidence import evidence
 from bip_ros.experiment.fair import FairComparison, fair_comparison
+from bip_ros.experiment.lag import lag_section
 from bip_ros.experiment.figures import draw_figures, trajectory_muscle
 from bip_ros.experiment.markdown import render_markdown
 from bip_ros.experiment.run import Experiment, run_experiment
@@ -94,7 +95,7 @@ def summary_dict(exp: Experiment, a: Analysis, quick: bool, n_test: int,
 
 def build_report(out: Path, quick: bool = False, seed: int = 0,
                  phase_accel_noise: float | None = None, log=None,
-                 graph: dict | None = None) -> dict:
+                 graph: dict | None = None, lag_features: bool | None = None) -> dict:
     """Run the experiment and write ``out/report.md`` + figures; returns paths and numbers.
 
     ``graph``: ``{'backend': 'sim'|'internal', 'limit': int|None}`` runs the BIP interactions
@@ -105,7 +106,8 @@ def build_report(out: Path, quick: bool = False, seed: int = 0,
     size = QUICK if quick else FULL
     say(f'bip-ros report ({"quick" if quick else "full"} protocol, seed {seed}'
         f'{", BIP through the node graph" if graph is not None else ""})')
-    exp = run_experiment(size, seed, phase_accel_noise, log, graph=graph, out=out)
+    exp = run_experiment(size, seed, phase_accel_noise, log, graph=graph, out=out,
+                         lag_features=lag_features)
     t1 = time.perf_counter()
     a = analyse(exp)
     exp.timings['analysis'] = time.perf_counter() - t1
@@ -118,6 +120,7 @@ def build_report(out: Path, quick: bool = False, seed: int = 0,
     n_test = sum(1 for it in exp.items if it.kind in ('bip', 'static'))
     elapsed = time.perf_counter() - t_start
     summary = summary_dict(exp, a, quick, n_test, elapsed)
+    summary['lag'] = lag_section(out, exp, lag_features)
     (out / 'report.json').write_text(json.dumps(summary, indent=1, default=float))
     (out / 'report.md').write_text(render_markdown(summary, exp, a, n_test, elapsed))
     return {'report': out / 'report.md', 'figures': figures, 'elapsed_s': elapsed,

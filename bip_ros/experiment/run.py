@@ -109,13 +109,16 @@ def bip_scenarios(size: ProtocolSize, seed: int) -> tuple[list, list]:
 
 
 def run_bip_core(model, sim, partners: list, infos: list, duration_s: float, q: float,
-                 seed: int) -> BipRun:
-    """The BIP interactions on the core simulator (``sim.closed_loop.BipPolicy``)."""
+                 seed: int, lag_features: bool | None = None) -> BipRun:
+    """The BIP interactions on the core simulator (``sim.closed_loop.BipPolicy``);
+    ``lag_features`` switches lag compensation + feasibility (None: the graph's defaults)."""
     from bip_ros.core.filter import FilterConfig
     from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig
     from bip_ros.sim.protocol import run_interactions
+    feat = {} if lag_features is None else {'compensate_lag': lag_features,
+                                            'feasible': lag_features}
     policies = [BipPolicy(model, sim.muscles, BipPolicyConfig(filter=FilterConfig(
-        phase_accel_noise=q, max_rollout_samples=300))) for _ in partners]
+        phase_accel_noise=q, max_rollout_samples=300), **feat)) for _ in partners]
     recs = run_interactions(partners, policies, duration_s, sim=sim, seed=seed + 2, infos=infos)
     return BipRun(recs, [pol.history for pol in policies])
 
@@ -149,7 +152,8 @@ def collect_interactions(static: list, bip: BipRun, partners: list,
 
 
 def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | None,
-                   log=None, graph: dict | None = None, out: Path | None = None) -> Experiment:
+                   log=None, graph: dict | None = None, out: Path | None = None,
+                   lag_features: bool | None = None) -> Experiment:
     """Train, run the static and BIP tests; ``graph`` (``{'backend', 'limit'}``) runs the BIP
     and pause interactions through the node graph, ``limit`` keeping only the first ones
     (bip then pause order)."""
@@ -186,7 +190,8 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
     key = 'BIP tests' if graph is None else 'BIP tests (graph)'
     with _timed(timings, key):
         if graph is None:
-            run = run_bip_core(model, sim, partners, infos, size.duration_s, q, seed)
+            run = run_bip_core(model, sim, partners, infos, size.duration_s, q, seed,
+                               lag_features)
         else:
             say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions through the node '
                 f'graph (~12 s each)')

@@ -51,6 +51,12 @@ DEFAULT_PHASE_ACCEL_NOISE: float = node_spec('bip_node')['phase_accel_noise'].de
 default is negative: the model's value (chosen by cross-validation at training)."""
 
 
+DEFAULT_COMPENSATE_LAG: bool = node_spec('smoother')['compensate_lag'].default
+DEFAULT_FEASIBLE: bool = node_spec('bip_node')['feasible_trajectory'].default
+"""Lag compensation and the feasibility projection: the graph's defaults (smoother /
+bip_node parameters), so the report and the graph run the same chain."""
+
+
 REPORT_INTERACTION = InteractionConfig(
     start_threshold_m=1.0,       # never starts by itself (the reach is < 0.7 m): started at the go
     pre_start_s=0.0,             # the filter starts at the go signal
@@ -85,10 +91,10 @@ class BipPolicyConfig:
     interaction: InteractionConfig = REPORT_INTERACTION   # start/end rules (bip_node's)
     start_at: float | None = 0.0      # request a start at this time (the go signal); None: the
     #                                   interaction starts only when the hand moves
-    compensate_lag: bool = False      # sample the trajectory ahead by the identified lag
-    #                                   (core.leadlag; the smoother node's compensate_lag)
-    feasible: bool = False            # project each trajectory onto the reachable set from
-    #                                   the previous one at its stamp (core.feasible; bip_node)
+    compensate_lag: bool = DEFAULT_COMPENSATE_LAG  # sample the trajectory ahead by the
+    #                                   identified lag (core.leadlag; the smoother's default)
+    feasible: bool = DEFAULT_FEASIBLE  # project each trajectory onto the reachable set from
+    #                                   the previous one at its stamp (core.feasible; bip_node's)
     lag: LagModel | None = None       # the lag to lead by; None: the model's (or the plant's)
 
     @property
