@@ -11,7 +11,7 @@ Time-to-Completion and the lowest final phase.
 With ``--graph`` it also runs ``bip-ros handshake`` (the node graph, simulated partner) with
 the graph's defaults and prints the same numbers from its analysis.
 
-    python bench/lag.py [--new 2] [--reps 1] [--seed 0] [--graph] [--only off|on]
+    python bench/lag.py [--new 2] [--reps 1] [--seed 0] [--replan-hz 3] [--graph] [--only off|on]
 """
 import argparse
 import sys
@@ -24,7 +24,8 @@ from bip_ros.experiment.lag import measure, summarize_runs  # noqa: E402
 
 
 def _row(label: str, speed: str, r: dict) -> str:
-    return (f'| {label} | {speed} | {r["lag_s"] * 1e3:.0f} ms | {r["rmse_pa"] / 1e3:.1f} kPa | '
+    return (f'| {label} | {speed} | {r["lag_s"] * 1e3:.0f} ms | {r["rmse_pa"] / 1e3:.2f} kPa | '
+            f'{r["rmse_above_noise_pa"] / 1e3:.2f} kPa | '
             f'{int(r["outside"])} / {int(r["samples"])} ({100 * r["outside_share"]:.2f} %) | '
             f'{r["ttc"]:.3f} | {r["final_phase_min"]:.3f} | {int(r["n"])} |')
 
@@ -35,21 +36,25 @@ def main() -> None:
     ap.add_argument('--reps', type=int, default=1)
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--only', choices=('off', 'on'), default=None)
+    ap.add_argument('--replan-hz', type=float, default=3.0,
+                    help="trajectory re-plans per second (bip_node's publish_rate_hz)")
     ap.add_argument('--graph', action='store_true', help='also run bip-ros handshake')
     args = ap.parse_args()
     from bip_ros import paths
     from bip_ros.core.model import BipModel
+    from bip_ros.sim.closed_loop import BipPolicyConfig
     from bip_ros.sim.protocol import Simulator
     model = BipModel.load(paths.default_model_path())
     sim = Simulator.load(args.seed)
     print('| features | speed | lag (moving muscles, median) | RMSE pred vs meas | '
-          'outside reachable set | TTC | min final phase | n |')
-    print('|---|---|---|---|---|---|---|---|')
+          'RMSE above sensor noise | outside reachable set | TTC | min final phase | n |')
+    print('|---|---|---|---|---|---|---|---|---|')
     for on in (False, True):
         if args.only is not None and on != (args.only == 'on'):
             continue
         t0 = time.perf_counter()
-        runs = measure(model, sim, on, seed=args.seed, n_new=args.new, n_repetitions=args.reps)
+        runs = measure(model, sim, on, seed=args.seed, n_new=args.new, n_repetitions=args.reps,
+                       config=BipPolicyConfig(replan_hz=args.replan_hz))
         for speed, r in summarize_runs(runs).items():
             print(_row('on' if on else 'off', speed, r))
         print(f'<!-- {time.perf_counter() - t0:.1f} s -->')

@@ -52,9 +52,14 @@ def interaction_lag(rec, history, reach: ReachableSet, duration_s: float) -> Lag
                      start=np.asarray(rec.reference[0], float))
 
 
-def summarize_runs(runs: list[RunLag]) -> dict[str, dict[str, float]]:
-    """Per speed: median moving-muscle lag (s), mean RMSE (Pa), outside share, mean TTC,
-    minimum final phase, number of runs."""
+def summarize_runs(runs: list[RunLag], noise_pa: float | None = None,
+                   ) -> dict[str, dict[str, float]]:
+    """Per speed: median moving-muscle lag (s), mean RMSE (Pa) and the part of it above the
+    sensor noise (``sqrt(RMSE^2 - noise^2)``; ``noise_pa`` default: config/plant.yaml), outside
+    share, mean TTC, minimum final phase, number of runs."""
+    if noise_pa is None:
+        from bip_ros.params import load_node
+        noise_pa = float(load_node('sim_plant')['sensor_noise_std_pa'])
     out: dict[str, dict[str, float]] = {}
     for speed in dict.fromkeys(r.speed for r in runs):
         rs = [r for r in runs if r.speed == speed]
@@ -64,6 +69,9 @@ def summarize_runs(runs: list[RunLag]) -> dict[str, dict[str, float]]:
         n_all = sum(r.stats.n_samples for r in rs)
         out[speed] = {'lag_s': float(np.median(lags)) if lags.size else float('nan'),
                       'rmse_pa': float(np.mean([r.stats.rmse_pa for r in rs])),
+                      'rmse_above_noise_pa': float(np.mean(
+                          [np.sqrt(max(r.stats.rmse_pa ** 2 - noise_pa ** 2, 0.0))
+                           for r in rs])),
                       'outside_share': n_out / n_all if n_all else 0.0,
                       'outside': float(n_out), 'samples': float(n_all),
                       'ttc': float(np.mean([r.ttc for r in rs])),

@@ -15,7 +15,7 @@ import numpy as np
 if TYPE_CHECKING:
     from bip_ros.graph.monitor import Series
 
-__all__ = ['MonitorStreams', 'predicted_at', 'active_spans', 'summarize']
+__all__ = ['MonitorStreams', 'predicted_at', 'active_spans', 'summarize', 'lag_summary']
 
 
 class MonitorStreams(Protocol):
@@ -120,4 +120,27 @@ def summarize(mon: MonitorStreams, t0: float, t1: float) -> dict:
                 s['prediction_rmse_pa'] = float(np.sqrt(np.mean(e ** 2)))
                 s['prediction_span_pa'] = float(span.max())
                 s['prediction_samples'] = int(sel.sum())
+            s.update(lag_summary(mon, spans, st_t, st))
     return s
+
+
+def lag_summary(mon: MonitorStreams, spans: list, st_t: np.ndarray, st: np.ndarray) -> dict:
+    """Control lag (issue 13, :mod:`bip_ros.core.lag`) of the first active span: median lag
+    of the moving muscles, RMSE and published samples outside the reachable set."""
+    from bip_ros.core.feasible import ReachableSet
+    from bip_ros.core.lag import Trajectory, lag_stats
+    from bip_ros.params import MuscleSet
+    if not spans or not mon.traj.t or not mon.names:
+        return {}
+    a, b = spans[0]
+    trajs = [Trajectory(t, np.asarray(v[0], float), np.asarray(v[1], float))
+             for t, v in zip(mon.traj.t, mon.traj.v) if a - 1.0 <= t <= b and len(v[0])]
+    if not trajs:
+        return {}
+    muscles = MuscleSet.load()
+    reach = ReachableSet.load(muscles)
+    rest = np.asarray(muscles.rest_pa, float)
+    res = lag_stats(trajs, st_t, st, (trajs[0].stamp, b), reach=reach, start=rest)
+    return {'lag_moving_s': res.moving_lag_s, 'lag_rmse_pa': res.rmse_pa,
+            'lag_outside': res.n_outside, 'lag_samples': res.n_samples,
+            'lag_moving_muscles': int(res.moving.sum())}

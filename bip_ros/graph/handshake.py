@@ -49,6 +49,7 @@ class RunOptions:
     startup_timeout_s: float = 60.0
     bip_params: dict = field(default_factory=dict)
     partner_params: dict = field(default_factory=dict)
+    smoother_params: dict = field(default_factory=dict)
     log_dir: str | None = None
     backend: str = 'sim'        # sim: sim_plant node over DDS; internal: plant inside the driver
 
@@ -66,7 +67,7 @@ def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
         # the lifecycle nodes bring themselves to active (autostart; pam_driver's configure
         # waits for sim_plant's first /pam/sensor)
         g.start('pam_driver', {'backend': opts.backend, 'autostart': True})
-        g.start('smoother')
+        g.start('smoother', dict(opts.smoother_params) or None)
         bip = {'autostart': True, 'publish_rate_hz': float(opts.publish_rate_hz),
                'publish_on_observation': bool(opts.per_observation), **opts.bip_params}
         if opts.model:

@@ -1,0 +1,39 @@
+"""``bench/lag.py --graph``: the control lag of ``bip-ros handshake`` runs, features off / on.
+
+One graph run (``graph.handshake.run_handshake``, sim_partner) per speed and setting: bip_node
+``feasible_trajectory`` and smoother ``compensate_lag`` both off, then both on. The numbers
+are :func:`bip_ros.graph.analysis.lag_summary`'s (first interaction), as markdown rows.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import tempfile
+from pathlib import Path
+
+__all__ = ['graph_lag_rows']
+
+
+def graph_lag_rows(speeds=('fast', 'normal', 'slow'), duration_s: float = 14.0,
+                   out: Path | None = None) -> list[str]:
+    """Markdown rows: setting, speed, lag, RMSE, outside / samples, final phase."""
+    from bip_ros.graph.handshake import RunOptions, run_handshake
+    base = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix='bip_lag_'))
+    rows = ['| graph | speed | lag (moving muscles, median) | RMSE pred vs meas | outside '
+            'reachable set | final phase |', '|---|---|---|---|---|---|']
+    for on in (False, True):
+        for speed in speeds:
+            d = base / f'{speed}_{"on" if on else "off"}'
+            opts = RunOptions(duration_s=duration_s, speed=speed,
+                              bip_params={'feasible_trajectory': on},
+                              smoother_params={'compensate_lag': on})
+            with contextlib.redirect_stdout(io.StringIO()):
+                run_handshake(opts, d)
+            s = json.loads((d / 'summary.json').read_text())
+            lag = s.get('lag_moving_s', float('nan'))
+            rows.append(f'| {"on" if on else "off"} | {speed} | {lag * 1e3:.0f} ms | '
+                        f'{s.get("lag_rmse_pa", float("nan")) / 1e3:.1f} kPa | '
+                        f'{s.get("lag_outside", 0)} / {s.get("lag_samples", 0)} | '
+                        f'{s.get("final_phase", float("nan")):.3f} |')
+    return rows
