@@ -138,8 +138,9 @@ def lag_summary(mon: MonitorStreams, spans: list, st_t: np.ndarray, st: np.ndarr
     if not trajs:
         return {}
     muscles = MuscleSet.load()
-    reach = ReachableSet.load(muscles)
-    rest = np.asarray(muscles.rest_pa, float)
+    same = list(mon.names) == list(muscles.names)   # a foreign muscle set: no reachability
+    reach = ReachableSet.load(muscles) if same else None
+    rest = np.asarray(muscles.rest_pa, float) if same else None
     res = lag_stats(trajs, st_t, st, (trajs[0].stamp, b), reach=reach, start=rest)
     return {'lag_moving_s': res.moving_lag_s, 'lag_rmse_pa': res.rmse_pa,
             'lag_outside': res.n_outside, 'lag_samples': res.n_samples,
