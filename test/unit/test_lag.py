@@ -87,3 +87,14 @@ def test_compensation_reduces_the_closed_loop_lag():
     on = summarize_runs(measure(model, sim, True, n_new=1, speeds=('normal',)))['normal']
     assert on['lag_s'] < 0.7 * off['lag_s']
     assert on['rmse_pa'] < off['rmse_pa']
+
+
+def test_identify_lag_command_stores_the_lag_in_the_model(tmp_path):
+    from bip_ros import paths
+    from bip_ros.cli.main import main
+    from bip_ros.core.model import BipModel
+    out = tmp_path / 'm.npz'
+    assert main(['identify-lag', str(paths.default_model_path()), '--out', str(out)]) == 0
+    lag = BipModel.load(out).lag
+    assert lag is not None and lag.n == 27 and np.all(lag.lead_s > 0)
+    assert main(['identify-lag', str(out), str(tmp_path / 'nothing')]) == 2
