@@ -160,6 +160,7 @@ class BipNode(LifecycleNode):
         self.tracking_input = self.inputs.add(self.resolve_topic_name('human/tracking'),
                                               bool_data, self._take_tracking)
         self.builder = TrajectoryBuilder(self.muscles.names)
+        self.std_builder = TrajectoryBuilder(self.muscles.names)   # its own points (reused)
         self.pub_traj = self.create_lifecycle_publisher(JointTrajectory, 'bip/trajectory',
                                                         COMMAND_QOS)
         self.pub_traj_std = self.create_lifecycle_publisher(JointTrajectory, 'bip/trajectory_std',
@@ -355,7 +356,7 @@ class BipNode(LifecycleNode):
         pos, std = self.shaper(t_stamp, r.times[:n], r.controlled[:n],
                                None if r.controlled_std is None else r.controlled_std[:n])
         return (self.builder.build(r.times[:n], pos, stamp),
-                None if std is None else self.builder.build(r.times[:n], std, stamp))
+                None if std is None else self.std_builder.build(r.times[:n], std, stamp))
 
     def _publish_trajectory(self) -> None:
         t0 = time.perf_counter()
