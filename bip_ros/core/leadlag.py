@@ -3,11 +3,15 @@
 The pressure chain from a published prediction to the measured pressure (10 Hz reference
 sample-and-hold, driver PID, valve dead time, muscle lag) is modelled per muscle as a first
 order plus dead time (FOPDT): ``y' = (u(t - d) - y) / tau``. For the ramps of a handshake its
-delay is ``d + tau``; the compensation evaluates each muscle's roll-out ``d + tau`` s ahead
-(:func:`lead`), a phase lookahead per muscle: the robot is told now where the prediction says
-it must be ``d + tau`` s from now, so it arrives on time. (A model inverse ``u = p(t + d) + tau
-p'(t + d)`` was measured too and amplifies the jumps between successive roll-outs; see
-``bench/lag.py --mode``.)
+delay is ``d + tau``. The compensation is a feed-forward in the smoother: it samples each
+muscle's trajectory ``d + tau`` s ahead (:func:`sample_led`), so the robot is told now where
+the prediction says it must be ``d + tau`` s from now, and ``/bip/trajectory`` stays the
+prediction of the pressure. Measured with ``bench/lag.py`` (closed loop, new partners
+fast / normal / slow): leading the published roll-out instead leaves the lag between the
+published trajectory and the measured pressure where it was (104 / 90 / 95 ms against 105 /
+90 / 95 ms) and raises the RMSE (1.97 / 1.72 / 1.46 kPa against 1.86 / 1.67 / 1.44 kPa); the
+feed-forward halves the lag. A model inverse ``u = p(t + d) + tau p'(t + d)`` is the same
+shift here: the identified ``tau`` is 0-10 ms (plant model) or 10-30 ms (demonstrations).
 
 :func:`identify` fits ``d`` and ``tau`` per muscle from the demonstrations' reference
 (linearly interpolated: the hold's half period is part of the chain) against the measured
@@ -21,8 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-__all__ = ['LagModel', 'lead', 'inverse', 'identify', 'fopdt_response', 'sample_trajectory',
-           'sample_led']
+__all__ = ['LagModel', 'lead', 'identify', 'fopdt_response', 'sample_trajectory', 'sample_led']
 
 
 @dataclass(frozen=True)
@@ -96,15 +99,6 @@ def sample_led(times: np.ndarray, values: np.ndarray, tau: float,
     v = np.asarray(values, float)
     return np.array([np.interp(tau + float(lead_s[j]), times, v[:, j])
                      for j in range(v.shape[1])])
-
-
-def inverse(times: np.ndarray, values: np.ndarray, lag: LagModel) -> np.ndarray:
-    """The FOPDT model inverse: ``u(t) = p(t + d) + tau p'(t + d)`` per muscle."""
-    p = lead(times, values, lag.dead_time_s)
-    if np.asarray(times).size < 2:
-        return p
-    dp = np.gradient(p, np.asarray(times, float), axis=0)
-    return p + lag.tau_s[None, :] * dp
 
 
 def fopdt_response(u: np.ndarray, dt: float, dead_s: float, tau_s: float) -> np.ndarray:
