@@ -1,0 +1,73 @@
+"""The published trajectory's last shaping: the lag lead, then the feasibility projection.
+
+One function, :func:`shape_trajectory`, is the hook both publishers call on a fresh roll-out
+(``bip_node`` before it builds ``/bip/trajectory``, the closed-loop simulator before its
+smoother samples it): lead each muscle by its identified lag (:mod:`bip_ros.core.leadlag`),
+then project onto the reachable set from the commanded pressure
+(:mod:`bip_ros.core.feasible`), and report the std of the result with the clipped part.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .feasible import ReachableSet, clipped_std, project
+from .leadlag import LagModel, lead
+
+__all__ = ['shape_trajectory', 'TrajectoryShaper']
+
+
+def shape_trajectory(times: np.ndarray, values: np.ndarray, std: np.ndarray | None,
+                     lag: LagModel | None, reach: ReachableSet | None,
+                     anchor: tuple[np.ndarray, float] | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(values, std)`` of a roll-out (``times`` (N,) s, ``values``/``std`` (N, n) Pa) led by
+    ``lag`` (None: not led) and projected onto ``reach`` (None: not projected) from
+    ``anchor`` = (commanded pressure (n,), its age in s at the trajectory's stamp). The std is
+    the led std widened by the clipped part (``feasible.clipped_std``); None stays None unless
+    something was clipped."""
+    v = np.asarray(values, float)
+    s = None if std is None else np.asarray(std, float)
+    if lag is not None:
+        v = lead(times, v, lag.lead_s)
+        if s is not None:
+            s = lead(times, s, lag.lead_s)
+    if reach is None:
+        return v, s
+    a, age = (None, 0.0) if anchor is None else anchor
+    out = project(times, v, reach, a, age + float(np.asarray(times, float)[0]))
+    if s is None and np.array_equal(out, v):
+        return out, None
+    return out, clipped_std(v, out, s)
+
+
+class TrajectoryShaper:
+    """The feasibility projection of a stream of published trajectories: each one starts from
+    where the previous one puts the robot at its stamp (the rest pressures for the first of
+    an interaction, :meth:`reset`). Used by bip_node and the closed-loop simulator."""
+
+    def __init__(self, reach: ReachableSet, rest: np.ndarray) -> None:
+        self.reach = reach
+        self.rest = np.asarray(rest, float)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new interaction: the next trajectory starts from rest."""
+        self._prev: tuple[float, np.ndarray, np.ndarray] | None = None
+
+    def anchor(self, stamp: float) -> np.ndarray:
+        """Where the last published trajectory puts the robot at ``stamp`` (rest before one)."""
+        if self._prev is None:
+            return self.rest.copy()
+        t0, times, values = self._prev
+        tau = stamp - t0
+        return np.array([np.interp(tau, times, values[:, j]) for j in range(values.shape[1])])
+
+    def __call__(self, stamp: float, times: np.ndarray, values: np.ndarray,
+                 std: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The feasible ``(values, std)`` of the trajectory stamped ``stamp`` (s); remembered
+        as the next one's anchor."""
+        times = np.asarray(times, float)
+        out, s = shape_trajectory(times, values, std, None, self.reach,
+                                  (self.anchor(stamp), 0.0))
+        self._prev = (float(stamp), times.copy(), out.copy())
+        return out, s
