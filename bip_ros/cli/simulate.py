@@ -3,6 +3,9 @@
 - ``--set training``: 12 robot trajectories x 3 participants x 3 repetitions = 108 bags
   (open-loop robot, the human follows);
 - ``--set test``: the static test set (trained + new participants, four speeds);
+- ``--interaction NAME`` (repeatable, or ``all``): handshake, fist_bump, high_five; every
+  set once per interaction, one folder per label (``OUT/[SET/]NAME``) and the label in each
+  bag's custom_data (``interaction``), what ``bip-ros train --labels-from-bags`` reads;
 - ``--defaults``: the package's shipped data, regenerated deterministically: a few test bags
   under ``bags/`` and ``models/default_model.npz`` trained on the 108 training demonstrations
   (seed 0).
@@ -34,6 +37,9 @@ def add_parser(sub) -> None:
     p.add_argument('--trajectories', type=int, default=12, metavar='N',
                    help='training robot trajectories (default 12)')
     p.add_argument('--duration', type=float, default=10.0, help='seconds per interaction')
+    p.add_argument('--interaction', action='append', default=None, metavar='NAME',
+                   help='simulate this interaction (repeatable; all: every one), labelled, '
+                        'one folder per label (default: the handshake, unlabelled)')
     p.add_argument('--defaults', action='store_true',
                    help='regenerate the shipped bags/ and models/default_model.npz '
                         '(into --out, default: the package share directory)')
@@ -52,6 +58,22 @@ def _check(args) -> None:
         raise CliError(f'--trajectories must lie in 1..12, got {args.trajectories}')
     if not (args.duration > 0 and args.duration < 600):
         raise CliError(f'--duration must lie in (0, 600) s, got {args.duration}')
+    if args.interaction:
+        from bip_ros.sim.repertoire import INTERACTIONS
+        bad = [n for n in args.interaction if n not in INTERACTIONS + ('all',)]
+        if bad:
+            raise CliError(f'--interaction must be one of {", ".join(INTERACTIONS)} or all, '
+                           f'got {bad[0]!r}')
+        if args.defaults:
+            raise CliError('--defaults and --interaction do not go together')
+
+
+def _interactions(args) -> list[str] | None:
+    if not args.interaction:
+        return None
+    from bip_ros.sim.repertoire import INTERACTIONS
+    names = INTERACTIONS if 'all' in args.interaction else args.interaction
+    return list(dict.fromkeys(names))
 
 
 def _defaults(args, progress: bool) -> int:
@@ -73,11 +95,13 @@ def cmd_simulate(args) -> int:
     if not args.out:
         raise CliError('--out DIR is required (or --defaults)')
     sets = simulate_sets(args.which, args.seed, args.participants, args.new_participants,
-                         args.repetitions, args.trajectories, args.duration, progress)
+                         args.repetitions, args.trajectories, args.duration, progress,
+                         _interactions(args))
     out = Path(args.out)
     total = 0
     for name, recs in sets.items():
-        dest = out / name if args.which == 'all' else out
+        parts = name.split('/')
+        dest = out.joinpath(*(parts if args.which == 'all' else parts[1:]))
         total += len(write_bags(recs, dest, progress))
     print(f'wrote {total} bags under {out}')
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import tempfile
 from pathlib import Path
+from typing import Sequence
 
 __all__ = ['DEFAULT_TEST_BAGS', 'DatasetError', 'bag_name', 'write_bags', 'simulate_sets',
            'make_defaults']
@@ -47,19 +48,29 @@ def write_bags(recordings, out: Path, progress: bool) -> list[Path]:
 
 def simulate_sets(which: str, seed: int = 0, participants: int | None = None,
                   new_participants: int = 5, repetitions: int | None = None,
-                  trajectories: int = 12, duration_s: float = 10.0, progress: bool = False):
-    """``{'training': [Recording...], 'test': [...]}`` for ``which`` in training/test/all."""
+                  trajectories: int = 12, duration_s: float = 10.0, progress: bool = False,
+                  interactions: Sequence[str] | None = None):
+    """``{'training': [Recording...], 'test': [...]}`` for ``which`` in training/test/all.
+
+    With ``interactions`` (names of ``sim.repertoire``) every set is simulated once per
+    interaction, each recording labelled (``interaction`` in its info, so in the bag's
+    custom_data) and keyed ``'<set>/<interaction>'``: one folder per label."""
     from bip_ros.sim import protocol
     sim = protocol.Simulator.load(seed)
+    labelled = interactions is not None
     out = {}
-    if which in ('training', 'all'):
-        out['training'] = protocol.training_set(
-            seed, n_trajectories=trajectories, n_participants=participants or 3,
-            n_repetitions=repetitions or 3, progress=progress, duration_s=duration_s, sim=sim)
-    if which in ('test', 'all'):
-        out['test'] = protocol.static_test_set(
-            seed, n_trained=participants or 3, n_new=new_participants,
-            n_repetitions=repetitions or 2, progress=progress, duration_s=duration_s, sim=sim)
+    for name in (interactions if labelled else ['handshake']):
+        suffix = f'/{name}' if labelled else ''
+        if which in ('training', 'all'):
+            out['training' + suffix] = protocol.training_set(
+                seed, n_trajectories=trajectories, n_participants=participants or 3,
+                n_repetitions=repetitions or 3, progress=progress, duration_s=duration_s,
+                sim=sim, interaction=name, labelled=labelled)
+        if which in ('test', 'all'):
+            out['test' + suffix] = protocol.static_test_set(
+                seed, n_trained=participants or 3, n_new=new_participants,
+                n_repetitions=repetitions or 2, progress=progress, duration_s=duration_s,
+                sim=sim, interaction=name, labelled=labelled)
     return out
 
 

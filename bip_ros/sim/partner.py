@@ -25,6 +25,7 @@ import numpy as np
 
 from bip_ros.params import load_node, node_spec
 from bip_ros.params.nodes.sim_partner import SPEEDS
+from bip_ros.sim.repertoire import DEFAULT_INTERACTION, check_interaction, interaction_kind
 
 __all__ = ['SPEEDS', 'PartnerConfig', 'PartnerParams', 'Partner', 'make_participants',
            'min_jerk_coefficients', 'lead_goal', 'partner_to_dict', 'partner_from_dict']
@@ -143,7 +144,8 @@ class Partner:
 
     def __init__(self, params: PartnerParams, speed: str = 'normal', mode: str = 'follow',
                  goal: np.ndarray | None = None, pause_s: float = 0.0,
-                 seed: int | None = None, min_replan_s: float = 0.25) -> None:
+                 seed: int | None = None, min_replan_s: float = 0.25,
+                 interaction: str = DEFAULT_INTERACTION) -> None:
         if speed not in SPEEDS:
             raise ValueError(f'speed must be one of {", ".join(SPEEDS)} (got {speed!r})')
         if mode not in ('follow', 'lead'):
@@ -153,6 +155,10 @@ class Partner:
         self.params = params
         self.speed = speed
         self.mode = mode
+        self.interaction = check_interaction(interaction)   # sim.repertoire: where hands meet
+        offset = interaction_kind(interaction).contact_offset_xyz
+        self._contact_offset = np.asarray(params.config.contact_offset_xyz if offset is None
+                                          else offset, float)
         self.goal = None if goal is None else np.asarray(goal, float).reshape(3)
         self.pause_s = float(pause_s)
         self.min_replan_s = float(min_replan_s)
@@ -214,7 +220,7 @@ class Partner:
             return
         cfg = self.params.config
         goal = (self._robot_prev[1] + cfg.anticipation_s * self._robot_vel
-                + np.asarray(cfg.contact_offset_xyz))
+                + self._contact_offset)
         remaining = max(self.onset_time + self.duration_s - t_from, self.min_replan_s)
         coef = min_jerk_coefficients(self._x, self._v, self._a, goal, remaining)
         self._x, self._v, self._a = _eval(coef, min(dt, remaining))
@@ -236,12 +242,18 @@ class Partner:
 
     def with_speed(self, speed: str) -> 'Partner':
         """A fresh partner of the same participant and mode at another speed."""
-        return Partner(self.params, speed, self.mode, self.goal, self.pause_s)
+        return Partner(self.params, speed, self.mode, self.goal, self.pause_s,
+                       interaction=self.interaction)
 
 
-def lead_goal(config: PartnerConfig, rng: np.random.Generator) -> np.ndarray:
-    """A participant's own handshake end point, uniform in the configured box."""
-    return rng.uniform(config.lead_goal_min_xyz, config.lead_goal_max_xyz)
+def lead_goal(config: PartnerConfig, rng: np.random.Generator,
+              interaction: str = DEFAULT_INTERACTION) -> np.ndarray:
+    """A participant's own end point of ``interaction``, uniform in its box (the handshake's
+    is the configured ``lead_goal_*_xyz``; the others are ``sim.repertoire``'s)."""
+    kind = interaction_kind(interaction)
+    if kind.lead_goal_min_xyz is None:
+        return rng.uniform(config.lead_goal_min_xyz, config.lead_goal_max_xyz)
+    return rng.uniform(kind.lead_goal_min_xyz, kind.lead_goal_max_xyz)
 
 
 
@@ -252,7 +264,7 @@ def partner_to_dict(partner: Partner) -> dict:
     return {'params': asdict(partner.params), 'speed': partner.speed, 'mode': partner.mode,
             'goal': None if partner.goal is None else [float(v) for v in partner.goal],
             'pause_s': partner.pause_s, 'seed': partner.seed,
-            'min_replan_s': partner.min_replan_s}
+            'min_replan_s': partner.min_replan_s, 'interaction': partner.interaction}
 
 
 def partner_from_dict(d: dict) -> Partner:
@@ -271,6 +283,7 @@ def partner_from_dict(d: dict) -> Partner:
         return Partner(params, str(d.get('speed', 'normal')), str(d.get('mode', 'lead')),
                        goal=None if goal is None else np.asarray(goal, float),
                        pause_s=float(d.get('pause_s', 0.0)), seed=d.get('seed'),
-                       min_replan_s=float(d.get('min_replan_s', 0.25)))
+                       min_replan_s=float(d.get('min_replan_s', 0.25)),
+                       interaction=str(d.get('interaction', DEFAULT_INTERACTION)))
     except (KeyError, TypeError, AttributeError) as exc:
         raise ValueError(f'bad partner description: {exc!r}') from None

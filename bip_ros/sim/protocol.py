@@ -24,6 +24,7 @@ from bip_ros.io.recording import Recording
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, PartnerParams, lead_goal,
                                  make_participants)
 from bip_ros.sim.plant import PamPlant, PlantParams
+from bip_ros.sim.repertoire import DEFAULT_INTERACTION, interaction_kind
 from bip_ros.sim.robot import RobotModel
 
 __all__ = ['RobotPolicy', 'OpenLoopPolicy', 'Simulator', 'run_interaction', 'run_interactions',
@@ -34,11 +35,10 @@ RobotPolicy = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 """``policy(t, hand_t (k,), hand (k, 3)) -> reference (n_muscles,) Pa``, called at 10 Hz
 with every hand sample stamped up to ``t`` (rows may be NaN on tracking dropouts)."""
 
-# robot hand end points (m, base frame) spread over the reach: 2 x 2 x 3 grid
-TRAINING_END_POINTS = np.array([(x, y, z) for x in (0.33, 0.46) for y in (-0.30, -0.16)
-                                for z in (-0.24, -0.14, -0.04)])
-STATIC_TEST_END_POINTS = np.array([(0.38, -0.25, -0.20), (0.47, -0.21, -0.09),
-                                   (0.36, -0.19, -0.07), (0.42, -0.28, -0.16)])
+# handshake robot hand end points (m, base frame) spread over the reach: 2 x 2 x 3 grid;
+# the other interactions' are in sim.repertoire
+TRAINING_END_POINTS = interaction_kind('handshake').training_end_points
+STATIC_TEST_END_POINTS = interaction_kind('handshake').static_test_end_points
 
 
 @dataclass(frozen=True)
@@ -172,41 +172,55 @@ def _repetition(params: PartnerParams, rng: np.random.Generator) -> PartnerParam
                    seed=int(rng.integers(2**31)))
 
 
+def _label(info: dict, interaction: str, labelled: bool) -> dict:
+    """``info`` with the ``interaction`` label (bag custom_data) when asked for."""
+    return {**info, 'interaction': interaction} if labelled else info
+
+
 def training_set(seed: int = 0, n_trajectories: int = 12, n_participants: int = 3,
                  n_repetitions: int = 3, progress: bool = False, duration_s: float = 10.0,
-                 sim: Simulator | None = None) -> list[Recording]:
-    """The 12 x 3 x 3 = 108 training demonstrations (open-loop robot, human follows)."""
+                 sim: Simulator | None = None, interaction: str = DEFAULT_INTERACTION,
+                 labelled: bool = False) -> list[Recording]:
+    """The 12 x 3 x 3 = 108 training demonstrations of ``interaction`` (open-loop robot to
+    its end points, human follows); ``labelled`` adds ``interaction`` to every info."""
     sim = sim if sim is not None else Simulator.load(seed)
-    if n_trajectories > len(TRAINING_END_POINTS):
-        raise ValueError(f'at most {len(TRAINING_END_POINTS)} training trajectories')
-    policies = training_trajectories(sim, TRAINING_END_POINTS[:n_trajectories], seed)
+    ends = interaction_kind(interaction).training_end_points
+    if n_trajectories > len(ends):
+        raise ValueError(f'at most {len(ends)} training trajectories')
+    policies = training_trajectories(sim, ends[:n_trajectories], seed)
     people = make_participants(n_participants, seed)
     partners, pols, infos = [], [], []
     for j, pol in enumerate(policies):
         for person in people:
             for r in range(n_repetitions):
                 rng = np.random.default_rng([seed, j, int(person.participant[1:]), r])
-                partners.append(Partner(_repetition(person, rng), 'normal', 'follow'))
+                partners.append(Partner(_repetition(person, rng), 'normal', 'follow',
+                                        interaction=interaction))
                 pols.append(pol)
-                infos.append({'kind': 'training', 'participant': person.participant,
-                              'trajectory_id': f'T{j + 1:02d}', 'repetition': str(r + 1),
-                              'speed': 'normal', 'mode': 'follow', 'seed': str(seed)})
+                infos.append(_label({'kind': 'training', 'participant': person.participant,
+                                     'trajectory_id': f'T{j + 1:02d}', 'repetition': str(r + 1),
+                                     'speed': 'normal', 'mode': 'follow', 'seed': str(seed)},
+                                    interaction, labelled))
     return run_interactions(partners, pols, duration_s, sim=sim, seed=seed, infos=infos,
                             progress=progress)
 
 
 def static_test_set(seed: int = 0, n_trained: int = 3, n_new: int = 5,
                     speeds: Sequence[str] = SPEEDS, n_repetitions: int = 2,
-                    end_points: np.ndarray = STATIC_TEST_END_POINTS, cross: bool = False,
+                    end_points: np.ndarray | None = None, cross: bool = False,
                     progress: bool = False, duration_s: float = 10.0,
-                    sim: Simulator | None = None) -> list[Recording]:
+                    sim: Simulator | None = None, interaction: str = DEFAULT_INTERACTION,
+                    labelled: bool = False) -> list[Recording]:
     """Static test scenarios: open-loop robot to new end points, human follows.
 
     Participants are the ``n_trained`` training participants plus ``n_new`` new ones.
     Scenario ``k`` pairs end point ``k`` with ``speeds[k]`` (default: 8 x 4 x 2 = 64
-    recordings); with ``cross=True`` every end point is run at every speed.
+    recordings); with ``cross=True`` every end point is run at every speed. ``end_points``
+    default to ``interaction``'s static test end points.
     """
     sim = sim if sim is not None else Simulator.load(seed)
+    if end_points is None:
+        end_points = interaction_kind(interaction).static_test_end_points
     pols = training_trajectories(sim, end_points, seed + 1)
     if cross:
         scen = [(k, s) for k in range(len(pols)) for s in speeds]
@@ -220,12 +234,14 @@ def static_test_set(seed: int = 0, n_trained: int = 3, n_new: int = 5,
         for k, speed in scen:
             for r in range(n_repetitions):
                 rng = np.random.default_rng([seed, 5000 + k, person_i, r])
-                partners.append(Partner(_repetition(person, rng), speed, 'follow'))
+                partners.append(Partner(_repetition(person, rng), speed, 'follow',
+                                        interaction=interaction))
                 policies.append(pols[k])
-                infos.append({'kind': 'static_test', 'participant': person.participant,
-                              'trained_participant': str(person_i < n_trained).lower(),
-                              'trajectory_id': f'S{k + 1:02d}', 'repetition': str(r + 1),
-                              'speed': speed, 'mode': 'follow', 'seed': str(seed)})
+                infos.append(_label({'kind': 'static_test', 'participant': person.participant,
+                                     'trained_participant': str(person_i < n_trained).lower(),
+                                     'trajectory_id': f'S{k + 1:02d}', 'repetition': str(r + 1),
+                                     'speed': speed, 'mode': 'follow', 'seed': str(seed)},
+                                    interaction, labelled))
     return run_interactions(partners, policies, duration_s, sim=sim, seed=seed + 1,
                             infos=infos, progress=progress)
 
@@ -233,23 +249,27 @@ def static_test_set(seed: int = 0, n_trained: int = 3, n_new: int = 5,
 def bip_test_partners(seed: int = 0, n_trained: int = 3, n_new: int = 5,
                       speeds: Sequence[str] = SPEEDS, n_repetitions: int = 2,
                       pause_s: float = 0.0, config: PartnerConfig | None = None,
+                      interaction: str = DEFAULT_INTERACTION, prefix: str = 'P',
                       ) -> list[tuple[Partner, dict]]:
     """Leading partners for the closed-loop BIP scenarios, with their ``info``: each picks
-    their own end point; run them with ``run_interactions`` and a BIP policy."""
-    people = make_participants(n_trained + n_new, seed, config)
+    their own end point of ``interaction``; run them with ``run_interactions`` and a BIP
+    policy. A non-default interaction is named in the info (``interaction``)."""
+    people = make_participants(n_trained + n_new, seed, config, prefix=prefix)
+    labelled = interaction != DEFAULT_INTERACTION
     out = []
     for person_i, person in enumerate(people):
         for speed in speeds:
             for r in range(n_repetitions):
                 rng = np.random.default_rng([seed, 9000 + SPEEDS.index(speed), person_i, r])
-                goal = lead_goal(person.config, rng)
+                goal = lead_goal(person.config, rng, interaction)
                 out.append((Partner(_repetition(person, rng), speed, 'lead', goal=goal,
-                                    pause_s=pause_s),
-                            {'kind': 'bip_test', 'participant': person.participant,
-                             'trained_participant': str(person_i < n_trained).lower(),
-                             'repetition': str(r + 1), 'speed': speed, 'mode': 'lead',
-                             'goal': ' '.join(f'{v:.4f}' for v in goal),
-                             'pause_s': f'{pause_s:g}', 'seed': str(seed)}))
+                                    pause_s=pause_s, interaction=interaction),
+                            _label({'kind': 'bip_test', 'participant': person.participant,
+                                    'trained_participant': str(person_i < n_trained).lower(),
+                                    'repetition': str(r + 1), 'speed': speed, 'mode': 'lead',
+                                    'goal': ' '.join(f'{v:.4f}' for v in goal),
+                                    'pause_s': f'{pause_s:g}', 'seed': str(seed)},
+                                   interaction, labelled)))
     return out
 
 

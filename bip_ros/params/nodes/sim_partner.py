@@ -15,10 +15,12 @@ seed) at the next repetition (``/sim_partner/restart``, or the next offer with
 from bip_ros.params.nodes.muscles import MUSCLE_PARAMS
 from bip_ros.params.spec import NodeSpec, ParamSpec as P
 
-__all__ = ['MODES', 'SPEEDS', 'CONFIG_FIELDS', 'SPEC']
+__all__ = ['MODES', 'SPEEDS', 'INTERACTIONS', 'CONFIG_FIELDS', 'SPEC']
 
 MODES = ('lead', 'follow')
 SPEEDS = ('fast', 'normal', 'slow', 'none')
+#: the interactions the simulated partner performs (bip_ros.sim.repertoire), the default first
+INTERACTIONS = ('handshake', 'fist_bump', 'high_five')
 
 _CONFIG = (
     P('rate_hz', 'float', 30.0, 'hand sample rate', 'Hz', 1.0, 1000.0, dynamic=True),
@@ -61,6 +63,12 @@ SPEC = NodeSpec('sim_partner', MUSCLE_PARAMS + _CONFIG + (
       choices=MODES, read_only=True),
     P('speed', 'str', 'normal', 'reach speed; none: never moves (next repetition)',
       choices=SPEEDS, dynamic=True),
+    P('interaction', 'str', 'handshake', 'which interaction the partner offers: its end-point '
+      'box and contact offset (bip_ros.sim.repertoire; next repetition)',
+      choices=INTERACTIONS, dynamic=True),
+    P('interaction_sequence', 'str[]', [''], 'repetition k offers entry k (cyclic) instead of '
+      'interaction (e.g. [fist_bump, handshake, high_five]); [\'\']: none (next repetition)',
+      dynamic=True),
     P('participant_index', 'int', 0, 'which seeded participant (next repetition)', '', 0, 999,
       dynamic=True),
     P('seed', 'int', 0, 'seed of participants, goals and noise (next repetition)', '', 0,

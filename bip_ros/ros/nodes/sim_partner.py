@@ -43,10 +43,17 @@ from bip_ros.ros.inputs import DropLog, InputSet, bool_data, joint_values
 from bip_ros.ros.qos import (LATCHED_QOS, SENSOR_QOS, STATE_REPEAT_S, STATE_SUB_QOS,
                              STREAM_QOS)
 from bip_ros.ros.runtime import StartupError, run
-from bip_ros.params.nodes.sim_partner import SPEC
+from bip_ros.params.nodes.sim_partner import INTERACTIONS, SPEC
 from bip_ros.sim.partner import (Partner, PartnerConfig, lead_goal, make_participants,
                                  partner_from_dict)
 from bip_ros.sim.robot import RobotModel
+
+
+def sequence_entry(sequence, repetition: int, default: str) -> str:
+    """Entry ``repetition`` (cyclic) of ``sequence`` without its empty names, or
+    ``default`` when none is left."""
+    names = [str(n) for n in sequence if str(n)]
+    return names[repetition % len(names)] if names else default
 
 
 class SimPartner(Node):
@@ -114,7 +121,12 @@ class SimPartner(Node):
 
     @classmethod
     def _scenario_reason(cls, values: dict) -> str | None:
-        """A ``scenario`` must parse (checked before it is accepted)."""
+        """A ``scenario`` must parse and every ``interaction_sequence`` entry must be an
+        interaction (checked before they are accepted)."""
+        bad = [n for n in values['interaction_sequence'] if n and n not in INTERACTIONS]
+        if bad:
+            return (f'parameter interaction_sequence: {bad[0]!r} is not one of '
+                    f'{", ".join(INTERACTIONS)}')
         if values['scenario']:
             try:
                 cls.parse_scenario(values['scenario'])
@@ -159,21 +171,29 @@ class SimPartner(Node):
             self._robot_seed = p['robot_seed']
             self.robot = RobotModel(self.muscles, seed=self._robot_seed)
         rng = np.random.default_rng([seed, 7000 + index, self.repetition])
+        interaction = self.interaction_now()
         goal = None
         if self.mode == 'lead':
             g = np.asarray(p['goal_xyz'], float)
-            goal = g if g.size == 3 else lead_goal(self.config, rng)
+            goal = g if g.size == 3 else lead_goal(self.config, rng, interaction)
         params = replace(person, dropout_probability=float(p['dropout_probability']))
         self.partner = Partner(params, p['speed'], self.mode, goal=goal, pause_s=p['pause_s'],
-                               seed=int(rng.integers(2**31)))
+                               seed=int(rng.integers(2**31)), interaction=interaction)
         self.t0 = now_sec(self) + delay
         self.tracked = True
         self._publish_tracking(True)
         waiting = ', waiting for bip_node' if self.wait_bip and self._bip_active is None else ''
         self.get_logger().info(
-            f'{person.participant} {self.mode} {p["speed"]}, repetition {self.repetition + 1}'
+            f'{person.participant} {self.mode} {p["speed"]} {interaction}, '
+            f'repetition {self.repetition + 1}'
             + (f', goal {np.round(goal, 3).tolist()}' if goal is not None else '')
             + f'{waiting}, go in {delay:.1f} s')
+
+    def interaction_now(self) -> str:
+        """The interaction of the current repetition: ``interaction_sequence`` entry
+        ``repetition`` (cyclic) when it has one, else ``interaction``."""
+        return sequence_entry(self.p['interaction_sequence'], self.repetition,
+                              self.p['interaction'])
 
     def _publish_tracking(self, value: bool) -> None:
         self.pub_tracking.publish(Bool(data=bool(value)))
