@@ -1,4 +1,9 @@
-"""``bip-ros train``: learn a BIP model from CSV files or rosbag2 (MCAP) bags."""
+"""``bip-ros train``: learn a BIP model from CSV files or rosbag2 (MCAP) bags.
+
+Several primitives (a library, ``bip_ros.core.library``): ``--label NAME INPUT`` per input
+folder (repeatable), or ``--labels-from-bags`` (each bag's ``custom_data`` ``interaction``, as
+``bip-ros simulate --interaction`` writes); every primitive gets its own prior and its own
+cross-validated noise."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -11,8 +16,13 @@ __all__ = ['add_parser', 'cmd_train']
 def add_parser(sub) -> None:
     p = sub.add_parser('train', help='learn a BIP model from demonstrations',
                        description='Learn a BIP model from CSV files or rosbag2 (MCAP) bags.')
-    p.add_argument('inputs', nargs='+', metavar='INPUT',
+    p.add_argument('inputs', nargs='*', metavar='INPUT',
                    help='CSV file, folder of CSV files, bag directory, or folder of bags')
+    p.add_argument('--label', nargs=2, action='append', metavar=('NAME', 'INPUT'),
+                   default=None, help='a primitive NAME trained on INPUT (repeatable; a NAME '
+                   'may repeat): writes a library of primitives')
+    p.add_argument('--labels-from-bags', action='store_true',
+                   help="one primitive per bag custom_data 'interaction' label of the INPUTs")
     p.add_argument('--out', required=True, help='model file to write (exactly this path)')
     p.add_argument('--observed-columns', metavar='A:B',
                    help='observed DoFs of CSV inputs, a Python slice (end exclusive)')
@@ -39,18 +49,59 @@ def add_parser(sub) -> None:
     p.set_defaults(func=cmd_train)
 
 
+def _training_kwargs(args) -> dict:
+    return dict(n_basis=args.n_basis, width=args.width, scale=not args.no_scale,
+                shrinkage=args.shrinkage, noise_inflation=args.noise_inflation,
+                phase_accel_noise=args.phase_accel_noise, show_progress=not args.quiet,
+                log=None if args.quiet else print)
+
+
+def _labelled_groups(args) -> dict:
+    from bip_ros.io.demonstrations import group_by_label, load_inputs
+    groups: dict = {}
+    load = dict(observed_columns=args.observed_columns, rate_hz=args.rate_hz,
+                controlled_topic=args.controlled_topic, show_progress=not args.quiet)
+    if args.labels_from_bags:
+        if not args.inputs:
+            raise CliError('--labels-from-bags needs INPUTs')
+        groups.update(group_by_label(load_inputs(args.inputs, **load)))
+    elif args.inputs:
+        raise CliError('with --label, give every INPUT a label (or use --labels-from-bags)')
+    for name, path in args.label or []:
+        groups.setdefault(name, []).extend(load_inputs([path], **load))
+    return groups
+
+
+def _train_library(args, out: Path) -> int:
+    from bip_ros.io.demonstrations import train_library
+    kwargs = _training_kwargs(args)
+    lib = train_library(_labelled_groups(args), **kwargs)
+    for m in lib.models:
+        m.info['filter'] = args.filter
+    lib.save(out)
+    if not args.quiet:
+        print(f'trained {len(lib)} primitives ({", ".join(lib.names)}): '
+              + ', '.join(f'{n} {m.n_demos} demos phase noise {m.phase_accel_noise:g}'
+                          for n, m in zip(lib.names, lib.models)) + f' -> {out}')
+    return 0
+
+
 def cmd_train(args) -> int:
     from bip_ros.io.demonstrations import load_inputs, train_model
 
+    out = Path(args.out)
+    if out.parent and not out.parent.exists():
+        raise CliError(f'{out.parent}: output directory does not exist')
+    if args.label or args.labels_from_bags:
+        return _train_library(args, out)
+    if not args.inputs:
+        raise CliError('give at least one INPUT (or --label NAME INPUT)')
     demos = load_inputs(args.inputs, args.observed_columns, args.rate_hz, args.controlled_topic,
                         show_progress=not args.quiet)
     model = train_model(demos, n_basis=args.n_basis, width=args.width, scale=not args.no_scale,
                         shrinkage=args.shrinkage, noise_inflation=args.noise_inflation,
                         phase_accel_noise=args.phase_accel_noise,
                         show_progress=not args.quiet, log=None if args.quiet else print)
-    out = Path(args.out)
-    if out.parent and not out.parent.exists():
-        raise CliError(f'{out.parent}: output directory does not exist')
     model.info['filter'] = args.filter
     model.save(out)
     if not args.quiet:

@@ -310,11 +310,14 @@ class BipModel:
         header = json.dumps(self.header(), sort_keys=True).encode()
         tmp = path.with_name(path.name + '.tmp')
         with open(tmp, 'wb') as fh:
-            np.savez(fh, header=np.frombuffer(header, dtype=np.uint8), offset=self.offset,
-                     scale=self.scale, mean_w=self.mean_w, cov_w=self.cov_w,
-                     noise_var=self.noise_var)
+            np.savez(fh, header=np.frombuffer(header, dtype=np.uint8), **self.arrays())
         tmp.replace(path)
         return path
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The model's arrays as saved (everything else is in :meth:`header`)."""
+        return {'offset': self.offset, 'scale': self.scale, 'mean_w': self.mean_w,
+                'cov_w': self.cov_w, 'noise_var': self.noise_var}
 
     @classmethod
     def load(cls, path: str | Path) -> 'BipModel':
@@ -328,14 +331,9 @@ class BipModel:
         except Exception as exc:  # noqa: BLE001 - zip/npy errors of every kind
             raise ModelError(f'{path}: not a bip_ros model file ({type(exc).__name__}: '
                              f'{str(exc).splitlines()[0] if str(exc) else "unreadable"})') from None
-        need = {'header', 'offset', 'scale', 'mean_w', 'cov_w', 'noise_var'}
-        missing = sorted(need - arrays.keys())
-        if missing:
-            raise ModelError(f'{path}: model file lacks {", ".join(missing)}')
-        try:
-            header = json.loads(arrays['header'].astype(np.uint8).tobytes().decode())
-        except (ValueError, UnicodeDecodeError):
-            raise ModelError(f'{path}: model header is not valid JSON') from None
+        if 'header' not in arrays:
+            raise ModelError(f'{path}: model file lacks header')
+        header = read_header(arrays['header'], path)
         if not isinstance(header, dict) or header.get('format') != FORMAT_NAME:
             raise ModelError(f'{path}: not a bip_ros model file (format {header.get("format")!r})'
                              if isinstance(header, dict) else f'{path}: bad model header')
@@ -343,6 +341,16 @@ class BipModel:
         if version not in READABLE_VERSIONS:
             raise ModelError(f'{path}: model format version {version!r}, this bip_ros reads '
                              f'versions {", ".join(map(str, READABLE_VERSIONS))}')
+        return cls.from_parts(header, arrays, str(path))
+
+    @classmethod
+    def from_parts(cls, header: dict, arrays: dict[str, np.ndarray], source: str) -> 'BipModel':
+        """A validated model from a :meth:`header` and its :meth:`arrays` (``source`` names
+        them in a :class:`ModelError`); what :meth:`load` and a primitive library use."""
+        path = source
+        missing = sorted({'offset', 'scale', 'mean_w', 'cov_w', 'noise_var'} - arrays.keys())
+        if missing:
+            raise ModelError(f'{path}: model file lacks {", ".join(missing)}')
         try:
             model = cls(
                 dof_names=[str(n) for n in header['dof_names']],
@@ -371,6 +379,14 @@ class BipModel:
 
 
 # ---------------------------------------------------------------------- helpers
+def read_header(raw: np.ndarray, source) -> object:
+    """The JSON header stored as a uint8 array; :class:`ModelError` when it does not parse."""
+    try:
+        return json.loads(np.asarray(raw).astype(np.uint8).tobytes().decode())
+    except (ValueError, UnicodeDecodeError):
+        raise ModelError(f'{source}: model header is not valid JSON') from None
+
+
 def _as_indices(observed: slice | Sequence[int], D: int) -> np.ndarray:
     if isinstance(observed, slice):
         idx = np.arange(D)[observed]

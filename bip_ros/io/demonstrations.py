@@ -166,3 +166,41 @@ def train_model(demos: list[Demonstration], n_basis: int = 15, width: float | No
                        shrinkage=shrinkage, info={'sources': len(demos)},
                        **({} if noise_inflation is None
                           else {'noise_inflation': noise_inflation}))
+
+
+LABEL_KEY = 'interaction'
+"""The bag ``custom_data`` key that names a demonstration's interaction (its primitive)."""
+
+
+def group_by_label(demos: list[Demonstration], key: str = LABEL_KEY
+                   ) -> dict[str, list[Demonstration]]:
+    """``demos`` grouped by their ``info[key]`` (first-seen order); every one needs a label."""
+    groups: dict[str, list[Demonstration]] = {}
+    for d in demos:
+        label = d.info.get(key)
+        if not label:
+            raise InputError(f'{d.source}: no {key!r} label in its custom_data')
+        groups.setdefault(str(label), []).append(d)
+    return groups
+
+
+def train_library(groups: dict[str, list[Demonstration]], log=None, **kwargs):
+    """A ``PrimitiveLibrary``: one :func:`train_model` per label (its own prior and its own
+    cross-validated noise), in the order of ``groups``; ``kwargs`` go to every training."""
+    from bip_ros.core.library import PrimitiveLibrary
+    if not groups:
+        raise InputError('no labelled inputs')
+    first = next(iter(groups.values()))[0]
+    for label, demos in groups.items():
+        for d in demos:
+            if d.dof_names != first.dof_names or not np.array_equal(d.observed_idx,
+                                                                    first.observed_idx):
+                raise InputError(f'{d.source} ({label}): DoFs do not match {first.source}')
+    models = {}
+    for label, demos in groups.items():
+        if log is not None:
+            log(f'primitive {label}: {len(demos)} demonstrations')
+        model = train_model(demos, log=log, **kwargs)
+        model.info['interaction'] = label
+        models[label] = model
+    return PrimitiveLibrary.of(models)

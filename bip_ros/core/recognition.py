@@ -1,0 +1,166 @@
+"""Which primitive is the partner starting? One filter per primitive, weighed by evidence.
+
+Every observation goes to every primitive's :class:`~bip_ros.core.filter.BipFilter`. Each
+filter's observation predictive likelihood ``p_k(y_t | y_<t)`` (the Gaussian of its innovation,
+``BipFilter.last_log_likelihood``) is converted to data units (the filters work on each
+primitive's own standardised DoFs, so ``- sum(log scale_obs)`` is added; without it the
+primitives' likelihoods would not be comparable) and accumulated with a forgetting factor
+``lambda`` towards the prior ``pi``::
+
+    s_k(0) = log pi_k
+    s_k(t) = lambda * s_k(t - 1) + (1 - lambda) * log pi_k + log p_k(y_t | y_<t)
+           = log pi_k + sum_{u <= t} lambda^(t - u) log p_k(y_u | y_<u)
+
+    P(k | y_1..t) = softmax_k s_k(t)
+
+``lambda = 1`` is the exact Bayesian posterior over primitives; ``lambda < 1`` bounds the
+weight of old evidence to ``1 / (1 - lambda)`` observations, so a run of observations that
+favour a primitive by chance (the still hand before the reach, which every primitive explains
+alike, or a filter whose phase locked on late) cannot outvote what the reach shows now. The
+value is chosen by ``bench/recognition.py`` (the accuracy, wrong commits and time to commit
+of each candidate on held-out partners).
+
+**Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
+reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
+runs (the others are dropped until :meth:`Recogniser.reset`) and it drives the robot. Until
+a commit there is no filter to follow: the node keeps the robot at its rest posture.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .filter import BipFilter, FilterConfig
+from .library import PrimitiveLibrary
+
+__all__ = ['RecognitionConfig', 'Recogniser']
+
+
+@dataclass(frozen=True)
+class RecognitionConfig:
+    """Prior, forgetting and commit rule of the recogniser (module doc)."""
+
+    forgetting: float = 0.9              # lambda in (0, 1]
+    commit_probability: float = 0.99     # commit when a primitive's probability reaches this
+    min_observations: int = 5            # ... and at least this many observations were seen
+    prior: tuple[float, ...] | None = None   # per primitive (normalised); None: uniform
+
+    def validate(self, n: int | None = None) -> None:
+        if not (0.0 < self.forgetting <= 1.0):
+            raise ValueError(f'forgetting must lie in (0, 1], got {self.forgetting}')
+        if not (0.5 < self.commit_probability <= 1.0):
+            raise ValueError(f'commit_probability must lie in (0.5, 1], got '
+                             f'{self.commit_probability}')
+        if int(self.min_observations) < 1:
+            raise ValueError('min_observations must be >= 1')
+        if self.prior is not None:
+            p = np.asarray(self.prior, float)
+            if p.ndim != 1 or not np.all(np.isfinite(p)) or np.any(p <= 0):
+                raise ValueError('prior must be positive numbers')
+            if n is not None and p.size != n:
+                raise ValueError(f'prior has {p.size} entries for {n} primitives')
+
+
+class Recogniser:
+    """One filter per primitive of ``library``; :meth:`assimilate` every observation."""
+
+    def __init__(self, library: PrimitiveLibrary,
+                 filter_config: FilterConfig | Sequence[FilterConfig] | None = None,
+                 config: RecognitionConfig | None = None) -> None:
+        self.library = library
+        self.names = list(library.names)
+        n = len(self.names)
+        self.config = config or RecognitionConfig()
+        self.config.validate(n)
+        cfgs = (list(filter_config) if isinstance(filter_config, (list, tuple))
+                else [filter_config] * n)
+        if len(cfgs) != n:
+            raise ValueError(f'{len(cfgs)} filter configs for {n} primitives')
+        self.filters = [BipFilter(m, c) for m, c in zip(library.models, cfgs)]
+        # log of the Jacobian from each primitive's scaled observation to data units
+        self._log_jac = np.array([-float(np.log(m.scale[m.observed_idx]).sum())
+                                  for m in library.models])
+        prior = (np.ones(n) if self.config.prior is None
+                 else np.asarray(self.config.prior, float))
+        self.log_prior = np.log(prior / prior.sum())
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Back to the prior, every filter reset: ready for the next interaction."""
+        for f in self.filters:
+            f.reset()
+        self.scores = self.log_prior.copy()
+        self.last_log_likelihood = np.zeros(len(self.names))
+        self.committed: int | None = None
+        self.n_observations = 0
+
+    @property
+    def probabilities(self) -> np.ndarray:
+        """``P(k | observations)`` per primitive (softmax of the scores); after a commit,
+        one-hot on the committed primitive."""
+        if self.committed is not None:
+            p = np.zeros(len(self.names))
+            p[self.committed] = 1.0
+            return p
+        s = self.scores - self.scores.max()
+        e = np.exp(s)
+        return e / e.sum()
+
+    @property
+    def committed_name(self) -> str | None:
+        return None if self.committed is None else self.names[self.committed]
+
+    @property
+    def filter(self) -> BipFilter | None:
+        """The committed primitive's filter (what drives the robot), or None before a commit."""
+        return None if self.committed is None else self.filters[self.committed]
+
+    @property
+    def leading(self) -> int:
+        """Index of the most probable primitive (the committed one after a commit)."""
+        return self.committed if self.committed is not None else int(np.argmax(self.scores))
+
+    @property
+    def phase(self) -> float:
+        """Phase of the committed filter, else of the most probable one."""
+        return self.filters[self.leading].phase
+
+    # ------------------------------------------------------------------ filtering
+    def advance(self, dt: float) -> None:
+        """Predict by ``dt`` s without an observation (a tracking dropout)."""
+        for f in self._running():
+            f.predict(dt)
+
+    def assimilate(self, y_obs: np.ndarray, dt: float) -> int | None:
+        """Predict by ``dt`` s and update with one observation (data units, observed order);
+        returns the index of the primitive committed to by this observation, else None."""
+        y = np.asarray(y_obs, dtype=float).reshape(-1)
+        if self.committed is not None:
+            self.filters[self.committed].assimilate(y, dt)
+            self.n_observations += 1
+            return None
+        ll = self.last_log_likelihood
+        for k, f in enumerate(self.filters):
+            f.assimilate(y, dt)
+            ll[k] = f.last_log_likelihood + self._log_jac[k]
+        lam = self.config.forgetting
+        self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
+        self.n_observations += 1
+        return self._maybe_commit()
+
+    def _maybe_commit(self) -> int | None:
+        if self.n_observations < int(self.config.min_observations):
+            return None
+        k = int(np.argmax(self.scores))
+        others = np.delete(self.scores, k) - self.scores[k]
+        # P(k) >= c  <=>  sum_j exp(s_j - s_k) <= 1 / c
+        if float(np.exp(others).sum()) + 1.0 <= 1.0 / self.config.commit_probability:
+            self.committed = k
+            return k
+        return None
+
+    def _running(self) -> list[BipFilter]:
+        return self.filters if self.committed is None else [self.filters[self.committed]]
