@@ -20,6 +20,15 @@ alike, or a filter whose phase locked on late) cannot outvote what the reach sho
 value is chosen by ``bench/recognition.py`` (the accuracy, wrong commits and time to commit
 of each candidate on held-out partners).
 
+**Likelihood noise.** The models' own observation noise is tuned for control (chosen by
+cross-validation at training, inflated 10-100 x above the tracking noise, and differently per
+primitive), which makes every primitive explain every reach and ranks them by their noise
+alone. The recognition filters therefore use one common observation noise
+``observation_std_m`` (m, data units) for every primitive, so the likelihoods differ by how
+well each primitive's prior over hand paths predicts the observed path. The filter that drives
+the robot after a commit is the primitive's own, tuned one: at the commit it is fed every
+observation of the interaction so far (a one-off replay, ~0.1 ms per observation).
+
 **Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
 reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
 runs (the others are dropped until :meth:`Recogniser.reset`) and it drives the robot. Until
@@ -34,6 +43,7 @@ import numpy as np
 
 from .filter import BipFilter, FilterConfig
 from .library import PrimitiveLibrary
+from .model import BipModel
 
 __all__ = ['RecognitionConfig', 'Recogniser']
 
@@ -46,6 +56,7 @@ class RecognitionConfig:
     commit_probability: float = 0.99     # commit when a primitive's probability reaches this
     min_observations: int = 5            # ... and at least this many observations were seen
     prior: tuple[float, ...] | None = None   # per primitive (normalised); None: uniform
+    observation_std_m: float | None = 0.01   # likelihood noise (data units); None: each model's
 
     def validate(self, n: int | None = None) -> None:
         if not (0.0 < self.forgetting <= 1.0):
@@ -53,6 +64,8 @@ class RecognitionConfig:
         if not (0.5 < self.commit_probability <= 1.0):
             raise ValueError(f'commit_probability must lie in (0.5, 1], got '
                              f'{self.commit_probability}')
+        if self.observation_std_m is not None and not self.observation_std_m > 0:
+            raise ValueError('observation_std_m must be > 0 (or None)')
         if int(self.min_observations) < 1:
             raise ValueError('min_observations must be >= 1')
         if self.prior is not None:
@@ -79,6 +92,9 @@ class Recogniser:
         if len(cfgs) != n:
             raise ValueError(f'{len(cfgs)} filter configs for {n} primitives')
         self.filters = [BipFilter(m, c) for m, c in zip(library.models, cfgs)]
+        std = self.config.observation_std_m
+        self._lik_filters = self.filters if std is None else [
+            BipFilter(_with_observation_noise(m, std), c) for m, c in zip(library.models, cfgs)]
         # log of the Jacobian from each primitive's scaled observation to data units
         self._log_jac = np.array([-float(np.log(m.scale[m.observed_idx]).sum())
                                   for m in library.models])
@@ -90,8 +106,10 @@ class Recogniser:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Back to the prior, every filter reset: ready for the next interaction."""
-        for f in self.filters:
+        for f in {id(f): f for f in self.filters + self._lik_filters}.values():
             f.reset()
+        self._seen: list[tuple[np.ndarray, float]] = []   # (y, dt) before a commit
+        self._carry_dt = 0.0
         self.scores = self.log_prior.copy()
         self.last_log_likelihood = np.zeros(len(self.names))
         self.committed: int | None = None
@@ -115,7 +133,8 @@ class Recogniser:
 
     @property
     def filter(self) -> BipFilter | None:
-        """The committed primitive's filter (what drives the robot), or None before a commit."""
+        """The committed primitive's own (tuned) filter, what drives the robot; None before a
+        commit."""
         return None if self.committed is None else self.filters[self.committed]
 
     @property
@@ -125,14 +144,20 @@ class Recogniser:
 
     @property
     def phase(self) -> float:
-        """Phase of the committed filter, else of the most probable one."""
-        return self.filters[self.leading].phase
+        """Phase of the committed filter, else of the most probable primitive."""
+        if self.committed is not None:
+            return self.filters[self.committed].phase
+        return self._lik_filters[self.leading].phase
 
     # ------------------------------------------------------------------ filtering
     def advance(self, dt: float) -> None:
         """Predict by ``dt`` s without an observation (a tracking dropout)."""
-        for f in self._running():
+        if self.committed is not None:
+            self.filters[self.committed].predict(dt)
+            return
+        for f in self._lik_filters:
             f.predict(dt)
+        self._carry_dt += dt                 # replayed with the next observation
 
     def assimilate(self, y_obs: np.ndarray, dt: float) -> int | None:
         """Predict by ``dt`` s and update with one observation (data units, observed order);
@@ -143,9 +168,11 @@ class Recogniser:
             self.n_observations += 1
             return None
         ll = self.last_log_likelihood
-        for k, f in enumerate(self.filters):
+        for k, f in enumerate(self._lik_filters):
             f.assimilate(y, dt)
             ll[k] = f.last_log_likelihood + self._log_jac[k]
+        self._seen.append((y, self._carry_dt + dt))
+        self._carry_dt = 0.0
         lam = self.config.forgetting
         self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
         self.n_observations += 1
@@ -159,8 +186,19 @@ class Recogniser:
         # P(k) >= c  <=>  sum_j exp(s_j - s_k) <= 1 / c
         if float(np.exp(others).sum()) + 1.0 <= 1.0 / self.config.commit_probability:
             self.committed = k
+            f = self.filters[k]
+            if f is not self._lik_filters[k]:          # the tuned filter catches up
+                for y, dt in self._seen:
+                    f.assimilate(y, dt)
+            self._seen = []
             return k
         return None
 
-    def _running(self) -> list[BipFilter]:
-        return self.filters if self.committed is None else [self.filters[self.committed]]
+
+def _with_observation_noise(model: BipModel, std_m: float) -> BipModel:
+    """``model`` with the noise of its observed DoFs set to ``std_m`` in data units."""
+    from dataclasses import replace
+    var = model.noise_var.copy()
+    obs = model.observed_idx
+    var[obs] = (std_m / model.scale[obs]) ** 2
+    return replace(model, noise_var=var)

@@ -55,14 +55,22 @@ def _predictive_logpdf(dense, y):
     return multivariate_normal(m.offset[obs] + m.scale[obs] * h, cov).logpdf(y)
 
 
-@pytest.mark.parametrize('forgetting', [1.0, 0.8])
-def test_probabilities_match_a_direct_gaussian_computation(library, forgetting):
+def _with_noise(model, std):
+    from dataclasses import replace
+    var = model.noise_var.copy()
+    var[model.observed_idx] = (std / model.scale[model.observed_idx]) ** 2
+    return replace(model, noise_var=var)
+
+
+@pytest.mark.parametrize('forgetting,std', [(1.0, None), (0.8, None), (0.9, 0.05)])
+def test_probabilities_match_a_direct_gaussian_computation(library, forgetting, std):
     lib, _ = library
     prior = (0.5, 0.3, 0.2)
     fcfg = FilterConfig()
     rec = Recogniser(lib, fcfg, RecognitionConfig(forgetting=forgetting, prior=prior,
-                                                  min_observations=10**6))
-    denses = [DenseEkf(m, fcfg) for m in lib.models]
+                                                  min_observations=10**6,
+                                                  observation_std_m=std))
+    denses = [DenseEkf(m if std is None else _with_noise(m, std), fcfg) for m in lib.models]
     y = _fresh(library, 'bow')[:40]
     lls = []
     for t in range(y.shape[0]):
@@ -97,24 +105,37 @@ def test_commits_to_the_primitive_that_is_performed_then_resets(library, name):
     assert committed_at >= 4                       # min_observations
     assert rec.filter is rec.filters[lib.index(name)]
     assert rec.filter.phase > 0.8                  # the committed filter kept running
-    others = [f for f in rec.filters if f is not rec.filter]
+    others = [f for f in rec._lik_filters if f is not rec._lik_filters[lib.index(name)]]
     assert all(f.n_updates == committed_at + 1 for f in others)   # stopped at the commit
+    # the tuned filter that drives the robot saw every observation, in order
+    from bip_ros.core.filter import BipFilter
+    ref = BipFilter(lib[name])
+    for t in range(y.shape[0]):
+        ref.assimilate(y[t], 1.0 / RATE)
+    np.testing.assert_allclose(rec.filter.mean(), ref.mean(), rtol=1e-9, atol=1e-12)
     rec.reset()
     assert rec.committed is None and rec.n_observations == 0
     np.testing.assert_allclose(rec.probabilities, 1 / 3)
-    assert all(f.phase == 0.0 for f in rec.filters)
+    assert all(f.phase == 0.0 and f.n_updates == 0 for f in rec.filters + rec._lik_filters)
 
 
-def test_forgetting_bounds_the_weight_of_old_evidence(library):
+def test_forgetting_discounts_old_evidence_geometrically(library):
     lib, _ = library
-    rec = Recogniser(lib, config=RecognitionConfig(forgetting=0.5, min_observations=10**6))
+    exact = Recogniser(lib, config=RecognitionConfig(forgetting=1.0, min_observations=10**6))
+    forget = Recogniser(lib, config=RecognitionConfig(forgetting=0.5, min_observations=10**6))
     y = _fresh(library, 'wave')[:30]
+    lls = []
     for t in range(y.shape[0]):
-        rec.assimilate(y[t], 1.0 / RATE)
-    ll = rec.last_log_likelihood
-    s_prev = (rec.scores - ll - 0.5 * rec.log_prior) / 0.5
-    # the recursion holds, and no score exceeds 1 / (1 - lambda) x its largest step
-    np.testing.assert_allclose(0.5 * s_prev + 0.5 * rec.log_prior + ll, rec.scores)
+        exact.assimilate(y[t], 1.0 / RATE)
+        forget.assimilate(y[t], 1.0 / RATE)
+        lls.append(exact.last_log_likelihood.copy())
+    ll = np.asarray(lls)
+    np.testing.assert_allclose(exact.scores, exact.log_prior + ll.sum(0), rtol=1e-9)
+    w = 0.5 ** np.arange(ll.shape[0] - 1, -1, -1)[:, None]
+    np.testing.assert_allclose(forget.scores, forget.log_prior + (w * ll).sum(0), rtol=1e-9)
+    # with lambda = 0.5 the last 10 observations carry all but 2^-10 of the weight
+    assert abs(forget.scores - (forget.log_prior + (w * ll)[-10:].sum(0))).max() \
+        < 1e-3 * abs(ll).max()
 
 
 def test_bad_recognition_configs_are_refused(library):
