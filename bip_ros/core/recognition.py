@@ -77,7 +77,11 @@ class RecognitionConfig:
 
 
 class Recogniser:
-    """One filter per primitive of ``library``; :meth:`assimilate` every observation."""
+    """One filter per primitive of ``library``; :meth:`assimilate` every observation.
+
+    It offers the filter interface bip_node uses (``assimilate``, ``predict``, ``reset``,
+    ``phase`` ... ``phase_velocity_std``, ``rollout``), answering for the committed primitive,
+    or the most probable one before a commit (``ready`` False: no trajectory yet)."""
 
     def __init__(self, library: PrimitiveLibrary,
                  filter_config: FilterConfig | Sequence[FilterConfig] | None = None,
@@ -145,11 +149,52 @@ class Recogniser:
     @property
     def phase(self) -> float:
         """Phase of the committed filter, else of the most probable primitive."""
+        return self._current().phase
+
+    @property
+    def ready(self) -> bool:
+        """A primitive is committed to: its trajectory may drive the robot."""
+        return self.committed is not None
+
+    def _current(self) -> BipFilter:
+        """The committed filter, else the most probable primitive's likelihood filter."""
         if self.committed is not None:
-            return self.filters[self.committed].phase
-        return self._lik_filters[self.leading].phase
+            return self.filters[self.committed]
+        return self._lik_filters[self.leading]
+
+    @property
+    def phase_velocity(self) -> float:
+        return self._current().phase_velocity
+
+    @property
+    def phase_std(self) -> float:
+        return self._current().phase_std
+
+    @property
+    def phase_velocity_std(self) -> float:
+        return self._current().phase_velocity_std
+
+    def rollout(self, *args, **kwargs):
+        """The committed filter's :meth:`BipFilter.rollout`; before a commit there is no
+        trajectory to follow (``RuntimeError``: the robot holds its rest posture)."""
+        if self.committed is None:
+            raise RuntimeError('no primitive committed to yet')
+        return self.filters[self.committed].rollout(*args, **kwargs)
+
+    def set_noise(self, phase_accel_noise: float, measurement_noise_scale: float) -> None:
+        """New noise of the primitives' own filters (``BipFilter.set_noise``); the likelihood
+        filters keep the common ``observation_std_m`` (their phase noise follows)."""
+        for f in self.filters:
+            f.set_noise(phase_accel_noise, measurement_noise_scale)
+        if self._lik_filters is not self.filters:
+            for f in self._lik_filters:
+                f.set_noise(phase_accel_noise, 1.0)
 
     # ------------------------------------------------------------------ filtering
+    def predict(self, dt: float) -> None:
+        """As :meth:`advance` (the filter interface)."""
+        self.advance(dt)
+
     def advance(self, dt: float) -> None:
         """Predict by ``dt`` s without an observation (a tracking dropout)."""
         if self.committed is not None:

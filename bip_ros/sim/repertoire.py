@@ -9,7 +9,8 @@ The handshake is the paper's interaction: its lead box and contact offset are th
 ``sim_partner`` parameters (``PartnerConfig``), so everything that does not name an
 interaction is unchanged. A fist bump meets in front of the chest (higher and more central
 than a handshake, knuckles forward), a high five above the shoulder (palm high, closer to the
-robot). The boxes are separated by >= 8 cm in height, so the end points never coincide.
+robot). The boxes are >= 12 cm apart in height (and ~10 cm sideways), so the end points of
+two interactions never come close.
 """
 from __future__ import annotations
 
@@ -50,16 +51,16 @@ _KINDS = {
         None, None, None),
     'fist_bump': InteractionKind(
         'fist_bump',
-        _grid((0.38, 0.48), (-0.12, 0.0), (0.06, 0.12, 0.18)),
-        np.array([(0.42, -0.08, 0.08), (0.47, -0.03, 0.15), (0.40, -0.01, 0.11),
-                  (0.45, -0.10, 0.17)]),
-        (0.44, -0.12, 0.06), (0.56, 0.0, 0.18), (0.06, 0.0, 0.0)),
+        _grid((0.40, 0.49), (-0.08, 0.02), (0.10, 0.15, 0.20)),
+        np.array([(0.43, -0.05, 0.12), (0.47, 0.0, 0.18), (0.41, 0.01, 0.14),
+                  (0.46, -0.07, 0.19)]),
+        (0.46, -0.09, 0.10), (0.56, 0.03, 0.21), (0.06, 0.0, 0.0)),
     'high_five': InteractionKind(
         'high_five',
-        _grid((0.27, 0.37), (-0.30, -0.18), (0.28, 0.35, 0.42)),
-        np.array([(0.30, -0.26, 0.31), (0.35, -0.21, 0.40), (0.28, -0.20, 0.36),
-                  (0.33, -0.28, 0.29)]),
-        (0.31, -0.30, 0.28), (0.41, -0.18, 0.42), (0.04, 0.0, 0.0)),
+        _grid((0.26, 0.34), (-0.32, -0.21), (0.32, 0.385, 0.45)),
+        np.array([(0.28, -0.28, 0.35), (0.32, -0.24, 0.43), (0.27, -0.22, 0.39),
+                  (0.31, -0.30, 0.33)]),
+        (0.30, -0.33, 0.32), (0.38, -0.20, 0.46), (0.04, 0.0, 0.0)),
 }
 
 #: the interactions the simulator performs, the default first (the sim_partner choices)

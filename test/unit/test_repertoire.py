@@ -20,8 +20,8 @@ def test_three_interactions_with_separated_boxes():
     rng = np.random.default_rng(3)
     goals = {n: np.array([lead_goal(cfg, rng, n) for _ in range(200)]) for n in INTERACTIONS}
     # heights: every handshake below every fist bump below every high five
-    assert goals['handshake'][:, 2].max() < goals['fist_bump'][:, 2].min() - 0.05
-    assert goals['fist_bump'][:, 2].max() < goals['high_five'][:, 2].min() - 0.05
+    assert goals['handshake'][:, 2].max() < goals['fist_bump'][:, 2].min() - 0.1
+    assert goals['fist_bump'][:, 2].max() < goals['high_five'][:, 2].min() - 0.1
     for n in INTERACTIONS:
         ends = interaction_kind(n).training_end_points
         assert ends.shape == (12, 3)

@@ -83,6 +83,7 @@ class BipNode(LifecycleNode):
         self._entities: list = []
         self._active_lc = False
         self.pub_traj = None
+        self.pub_interaction = None
         self._hand_stamp_msg = None
         self.drops = DropLog(self)
         self.inputs = InputSet(self, self.drops)
@@ -132,17 +133,12 @@ class BipNode(LifecycleNode):
 
     # ------------------------------------------------------------------ lifecycle
     def on_configure(self, state: State) -> TransitionCallbackReturn:
-        from bip_ros.core.filters import make_filter
-        from bip_ros.core.model import BipModel, ModelError
+        from bip_ros.core.model import ModelError
+        from bip_ros.ros.recognition import load_filter
         path = Path(self.p['model_path']) if self.p['model_path'] else paths.default_model_path()
         try:
-            model = BipModel.load(path)
-            model.check_compatible(controlled_names=list(self.muscles.names))
             kind, cfg = self._filter_config()
-            if len(model.observed_idx) != 3:
-                raise ModelError(f'model observes {len(model.observed_idx)} DoFs, expected the '
-                                 'hand (3)')
-            filt = make_filter(model, kind, **cfg)
+            model, filt = load_filter(path, self.p, kind, cfg, list(self.muscles.names))
         except (ModelError, FileNotFoundError, OSError, ValueError) as exc:
             line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             self.transition_error = line if line.startswith(str(path)) else f'{path}: {line}'
@@ -164,6 +160,8 @@ class BipNode(LifecycleNode):
         self.pub_phase_array = self.create_lifecycle_publisher(   # deprecated layout
             Float64MultiArray, 'bip/phase_array', RELIABLE_QOS)
         self.pub_active = self.create_lifecycle_publisher(Bool, 'bip/active', LATCHED_QOS)
+        self.pub_interaction = (self.create_lifecycle_publisher(
+            JointState, 'bip/interaction', RELIABLE_QOS) if hasattr(filt, 'ready') else None)
         self.sub_hand = self.create_subscription(PointStamped, 'human/right_hand', self._on_hand,
                                                  SENSOR_QOS)
         self.sub_tracking = self.create_subscription(Bool, 'human/tracking', self._on_tracking,
@@ -185,8 +183,10 @@ class BipNode(LifecycleNode):
     def _destroy_entities(self) -> None:
         if getattr(self, 'pub_traj', None) is None:
             return
-        for pub in (self.pub_traj, self.pub_phase, self.pub_phase_array, self.pub_active):
-            self.destroy_lifecycle_publisher(pub)
+        for pub in (self.pub_traj, self.pub_phase, self.pub_phase_array, self.pub_active,
+                    self.pub_interaction):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
         self.destroy_subscription(self.sub_hand)
         self.destroy_subscription(self.sub_tracking)
         self.destroy_service(self.srv_start)
@@ -329,6 +329,9 @@ class BipNode(LifecycleNode):
             self.get_clock().now().to_msg()
         self.pub_phase.publish(phase_state(*values, stamp))
         self.pub_phase_array.publish(phase_message(values))
+        if self.pub_interaction is not None:    # several primitives: their probabilities
+            from bip_ros.ros.recognition import interaction_message
+            self.pub_interaction.publish(interaction_message(f, stamp))
 
     def _on_publish_timer(self) -> None:
         if self.active and self.fresh and not self.p['publish_on_observation']:
@@ -343,6 +346,8 @@ class BipNode(LifecycleNode):
         return self.builder.build(r.times[:n], pos, stamp)
 
     def _publish_trajectory(self) -> None:
+        if not getattr(self.filter, 'ready', True):   # no primitive committed: hold rest
+            return
         t0 = time.perf_counter()
         # stamped with the last observation's stamp: the rollout's times count from it
         msg = self.build_trajectory(self._hand_stamp_msg)
