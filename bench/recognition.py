@@ -5,11 +5,13 @@ For a library model (``bip-ros train --label ...``), every interaction is perfor
 participants (held-out seed, never trained on) at three speeds, through bip_node's start rules
 (``bip_ros.sim.recognition_trials``). Prints, per forgetting factor of ``--forgetting``:
 accuracy against the fraction of the reach observed (the curve), wrong commits, the share
-committed and the time to commit; then the confusion matrix of the chosen factor (the first)
+committed and the time to commit at each commit probability of ``--commit`` (one run per factor,
+every threshold read off its probabilities); then the confusion matrix of the first pair
 and the mean / p50 / p99 cost (ms) of one observation through the recogniser before a commit
 (every primitive's filter) and of the committed filter's update + roll-out.
 
     python bench/recognition.py MODEL [--partners 10] [--seed 100] [--forgetting 0.9,1.0]
+                                      [--commit 0.99,0.9999]
 
 Timings on shared VMs vary with CPU steal: compare the figures of one run as ratios.
 """
@@ -78,7 +80,10 @@ def main() -> None:
     ap.add_argument('--seed', type=int, default=100, help='seed of the new participants')
     ap.add_argument('--forgetting', default='0.9,1.0,0.8,0.95',
                     help='forgetting factors (comma separated; the first is the reported one)')
-    ap.add_argument('--commit', type=float, default=0.99, help='commit probability')
+    ap.add_argument('--commit', default='0.99',
+                    help='commit probabilities (comma separated; the first is reported)')
+    ap.add_argument('--min-observations', type=int, default=5,
+                    help='observations before a commit')
     ap.add_argument('--calls', type=int, default=3000, help='timed observations')
     ap.add_argument('--threads', type=int, default=1, help='BLAS threads (one core: 1)')
     args = ap.parse_args()
@@ -92,17 +97,22 @@ def main() -> None:
 
     lib = PrimitiveLibrary.load(args.model)
     print(f'# {args.model}: primitives {", ".join(lib.names)}; {args.partners} new partners '
-          f'(seed {args.seed}) x 3 speeds x {args.repetitions}; commit at {args.commit}')
+          f'(seed {args.seed}) x 3 speeds x {args.repetitions}')
     first = None
+    commits = [float(v) for v in args.commit.split(',') if v]
     for lam in [float(v) for v in args.forgetting.split(',') if v]:
+        # run without commits, then read every threshold off the same probabilities
         rec = Recogniser(lib, config=RecognitionConfig(forgetting=lam,
-                                                       commit_probability=args.commit))
-        ts = held_out_trials(rec, seed=args.seed, n_partners=args.partners,
-                             n_repetitions=args.repetitions)
-        _curve(ts, f'forgetting {lam:g}')
-        first = first or (lam, ts)
-    lam, ts = first
-    print(f'\n## confusion (forgetting {lam:g}): rows truth, columns committed')
+                                                       min_observations=10**9))
+        raw = held_out_trials(rec, seed=args.seed, n_partners=args.partners,
+                              n_repetitions=args.repetitions)
+        for c in commits:
+            ts = raw.recommitted(c, args.min_observations)
+            _curve(ts, f'forgetting {lam:g}, commit at {c:g}')
+            first = first or (lam, c, ts)
+    lam, c, ts = first
+    print(f'\n## confusion (forgetting {lam:g}, commit at {c:g}): rows truth, columns '
+          'committed')
     print(f'{"":>12} ' + ' '.join(f'{n:>10}' for n in ts.names) + f' {"none":>10}')
     for name, row in zip(ts.names, ts.confusion()):
         print(f'{name:>12} ' + ' '.join(f'{v:>10d}' for v in row))
