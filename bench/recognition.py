@@ -78,9 +78,9 @@ def main() -> None:
     ap.add_argument('--partners', type=int, default=10, help='new participants')
     ap.add_argument('--repetitions', type=int, default=2, help='repetitions per speed')
     ap.add_argument('--seed', type=int, default=100, help='seed of the new participants')
-    ap.add_argument('--forgetting', default='0.9,1.0,0.8,0.95',
+    ap.add_argument('--forgetting', default='1.0,0.9',
                     help='forgetting factors (comma separated; the first is the reported one)')
-    ap.add_argument('--commit', default='0.99',
+    ap.add_argument('--commit', default='0.999999,0.99,0.9999',
                     help='commit probabilities (comma separated; the first is reported)')
     ap.add_argument('--min-observations', type=int, default=5,
                     help='observations before a commit')

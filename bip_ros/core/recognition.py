@@ -17,8 +17,11 @@ primitives' likelihoods would not be comparable) and accumulated with a forgetti
 weight of old evidence to ``1 / (1 - lambda)`` observations, so a run of observations that
 favour a primitive by chance (the still hand before the reach, which every primitive explains
 alike, or a filter whose phase locked on late) cannot outvote what the reach shows now. The
-value is chosen by ``bench/recognition.py`` (the accuracy, wrong commits and time to commit
-of each candidate on held-out partners).
+value is chosen by ``bench/recognition.py`` on held-out partners: ``lambda < 1`` also caps the
+log-odds a primitive can reach (at ``lambda = 0.9``, ten steps' worth), so at any commit
+threshold that keeps wrong commits near 1 % it commits in only 15-30 % of the interactions,
+against 89 % with ``lambda = 1``: the default is 1 (the exact posterior), with the prior kept as
+the way to favour a primitive.
 
 **Likelihood noise.** The models' own observation noise is tuned for control (chosen by
 cross-validation at training, inflated 10-100 x above the tracking noise, and differently per
@@ -32,7 +35,11 @@ observation of the interaction so far (a one-off replay, ~0.1 ms per observation
 **Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
 reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
 runs (the others are dropped until :meth:`Recogniser.reset`) and it drives the robot. Until
-a commit there is no filter to follow: the node keeps the robot at its rest posture.
+a commit there is no filter to follow: the node keeps the robot at its rest posture. The
+threshold 1 - 1e-6 is where the bench's wrong commits fall to ~1 % (0.99: 17 %, 0.9999: 6 %;
+the evidence of neighbouring observations is correlated, so the posterior is over-confident).
+Following the mixture instead would move the arm towards a wrong posture whenever the most
+probable primitive is wrong, which at 40 % of the reach is still ~1 interaction in 5.
 """
 from __future__ import annotations
 
@@ -52,8 +59,8 @@ __all__ = ['RecognitionConfig', 'Recogniser']
 class RecognitionConfig:
     """Prior, forgetting and commit rule of the recogniser (module doc)."""
 
-    forgetting: float = 0.9              # lambda in (0, 1]
-    commit_probability: float = 0.99     # commit when a primitive's probability reaches this
+    forgetting: float = 1.0              # lambda in (0, 1] (module doc)
+    commit_probability: float = 0.999999  # commit when a primitive's probability reaches this
     min_observations: int = 5            # ... and at least this many observations were seen
     prior: tuple[float, ...] | None = None   # per primitive (normalised); None: uniform
     observation_std_m: float | None = 0.01   # likelihood noise (data units); None: each model's

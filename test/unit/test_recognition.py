@@ -184,3 +184,33 @@ def test_library_refuses_bad_names_and_mismatched_dofs(library, tmp_path):
     bad.write_bytes(b'not a zip')
     with pytest.raises(ModelError):
         PrimitiveLibrary.load(bad)
+
+
+def _trial(truth, probs, onset=1.0, duration=2.0):
+    from bip_ros.sim.recognition_trials import Trial
+    t = 0.5 + np.arange(len(probs)) / 10.0
+    return Trial(truth, 'normal', onset, duration, t, np.asarray(probs, float), None, None,
+                 ['a', 'b'])
+
+
+def test_trial_answers_and_summaries_follow_their_definitions():
+    from bip_ros.sim.recognition_trials import TrialSet
+    # probabilities of 'a' rising through the thresholds at samples 3 (0.9) and 6 (0.999)
+    pa = [0.5, 0.5, 0.6, 0.9, 0.95, 0.99, 0.999, 0.9999]
+    good = _trial('a', [[p, 1 - p] for p in pa])
+    bad = _trial('b', [[p, 1 - p] for p in pa])
+    late = _trial('a', [[0.5, 0.5]] * 8)
+    ts = TrialSet(['a', 'b'], [good, bad, late]).recommitted(0.999, min_observations=2)
+    g, b, n = ts.trials
+    assert g.committed_name == 'a' and g.commit_s == pytest.approx(0.5 + 0.6)
+    assert g.commit_fraction == pytest.approx((1.1 - 1.0) / 2.0)
+    assert b.committed_name == 'a' and n.committed_name is None
+    assert g.answer_at(-0.6) is None                       # before the first sample
+    assert ts.wrong_commits == pytest.approx(1 / 3)
+    np.testing.assert_array_equal(ts.confusion(), [[1, 0, 1], [1, 0, 0]])
+    np.testing.assert_allclose(ts.accuracy([1.0]), [1 / 3 + 1 / 3])   # good, and late ('a' wins ties)
+    np.testing.assert_allclose(ts.committed_share([0.0, 0.06, 1.0]), [0, 2 / 3, 2 / 3])
+    np.testing.assert_allclose(ts.commit_seconds(), [0.1, 0.1])
+    # min_observations delays the commit even when the probability is there
+    early = _trial('a', [[0.9999999, 1e-7]] * 4).recommitted(0.999, min_observations=3)
+    assert early.commit_s == pytest.approx(0.7)
