@@ -3,7 +3,9 @@
 
 For a library model (``bip-ros train --label ...``), every interaction is performed by new
 participants (held-out seed, never trained on) at three speeds, through bip_node's start rules
-(``bip_ros.sim.recognition_trials``). Prints, per forgetting factor of ``--forgetting``:
+(``bip_ros.sim.recognition_trials``); with ``--follow`` also new participants in the
+demonstrations' own protocol (they follow an open-loop robot). Prints, per forgetting factor
+of ``--forgetting``:
 accuracy against the fraction of the reach observed (the curve), wrong commits, the share
 committed and the time to commit at each commit probability of ``--commit`` (one run per factor,
 every threshold read off its probabilities); then the confusion matrix of the first pair
@@ -84,6 +86,8 @@ def main() -> None:
                     help='commit probabilities (comma separated; the first is reported)')
     ap.add_argument('--min-observations', type=int, default=5,
                     help='observations before a commit')
+    ap.add_argument('--follow', action='store_true',
+                    help="also new partners following the robot (the demonstrations' protocol)")
     ap.add_argument('--calls', type=int, default=3000, help='timed observations')
     ap.add_argument('--threads', type=int, default=1, help='BLAS threads (one core: 1)')
     args = ap.parse_args()
@@ -93,7 +97,7 @@ def main() -> None:
     import numpy as np
     from bip_ros.core.library import PrimitiveLibrary
     from bip_ros.core.recognition import RecognitionConfig, Recogniser
-    from bip_ros.sim.recognition_trials import held_out_trials
+    from bip_ros.sim.recognition_trials import held_out_follow_trials, held_out_trials
 
     lib = PrimitiveLibrary.load(args.model)
     print(f'# {args.model}: primitives {", ".join(lib.names)}; {args.partners} new partners '
@@ -106,10 +110,15 @@ def main() -> None:
                                                        min_observations=10**9))
         raw = held_out_trials(rec, seed=args.seed, n_partners=args.partners,
                               n_repetitions=args.repetitions)
-        for c in commits:
-            ts = raw.recommitted(c, args.min_observations)
-            _curve(ts, f'forgetting {lam:g}, commit at {c:g}')
-            first = first or (lam, c, ts)
+        sets = [('leading partners', raw)]
+        if args.follow:
+            sets.append(('following partners',
+                         held_out_follow_trials(rec, seed=args.seed, n_partners=args.partners)))
+        for label, trials in sets:
+            for c in commits:
+                ts = trials.recommitted(c, args.min_observations)
+                _curve(ts, f'{label}, forgetting {lam:g}, commit at {c:g}')
+                first = first or (lam, c, ts)
     lam, c, ts = first
     print(f'\n## confusion (forgetting {lam:g}, commit at {c:g}): rows truth, columns '
           'committed')

@@ -24,7 +24,8 @@ from bip_ros.core.recognition import Recogniser
 from bip_ros.params import node_spec
 from bip_ros.sim.partner import Partner
 
-__all__ = ['Trial', 'TrialSet', 'node_interaction_config', 'run_trial', 'held_out_trials']
+__all__ = ['Trial', 'TrialSet', 'node_interaction_config', 'run_trial', 'run_stream',
+           'reach_times', 'held_out_trials', 'held_out_follow_trials']
 
 
 def node_interaction_config() -> InteractionConfig:
@@ -81,14 +82,36 @@ def run_trial(recogniser: Recogniser, partner: Partner, truth: str,
               tail_s: float = 1.5) -> Trial:
     """``partner`` sampled at ``rate_hz`` until ``tail_s`` after its reach ends, through the
     start rules; the recogniser sees every sample from the start on."""
+    end = partner.end_time if partner.end_time is not None else 5.0
+    t = np.arange(int(np.ceil((end + tail_s) * rate_hz)) + 1) / rate_hz
+    hand = np.array([partner.sample(v) for v in t])
+    return run_stream(recogniser, t, hand, truth, float(partner.onset_time),
+                      partner.duration_s, partner.speed, rules, rate_hz)
+
+
+def reach_times(t: np.ndarray, hand: np.ndarray, threshold_m: float = 0.02
+                ) -> tuple[float, float]:
+    """(onset, duration) of the reach in a recorded hand stream: from the first sample
+    ``threshold_m`` away from the initial position to the first one within ``threshold_m`` of
+    the final position."""
+    ok = np.all(np.isfinite(hand), axis=1)
+    t, hand = t[ok], hand[ok]
+    start, final = hand[:5].mean(0), hand[-15:].mean(0)
+    on = int(np.argmax(np.linalg.norm(hand - start, axis=1) > threshold_m))
+    arrive = on + int(np.argmax(np.linalg.norm(hand[on:] - final, axis=1) < threshold_m))
+    return float(t[on]), max(float(t[arrive] - t[on]), 1e-3)
+
+
+def run_stream(recogniser: Recogniser, t: np.ndarray, hand: np.ndarray, truth: str,
+               onset_s: float, duration_s: float, speed: str = '',
+               rules: InteractionConfig | None = None, rate_hz: float = 30.0) -> Trial:
+    """Hand samples ``hand`` (N, 3) at times ``t`` through the start rules and the
+    recogniser (NaN rows are dropouts)."""
     rules = rules if rules is not None else node_interaction_config()
     it = Interaction(rules)
-    end = partner.end_time if partner.end_time is not None else 5.0
     ts, probs = [], []
     commit_s, prev = None, None
-    for i in range(int(np.ceil((end + tail_s) * rate_hz)) + 1):
-        t = i / rate_hz
-        y = partner.sample(t)
+    for t, y in zip(np.asarray(t, float), np.asarray(hand, float)):
         if not np.all(np.isfinite(y)):
             continue
         if not it.active:
@@ -108,7 +131,7 @@ def run_trial(recogniser: Recogniser, partner: Partner, truth: str,
                 commit_s = t                   # decided when the sample arrived
             ts.append(t)
             probs.append(recogniser.probabilities)
-    return Trial(truth, partner.speed, float(partner.onset_time), partner.duration_s,
+    return Trial(truth, speed, onset_s, duration_s,
                  np.asarray(ts), np.asarray(probs).reshape(len(ts), len(recogniser.names)),
                  recogniser.committed_name, commit_s, list(recogniser.names))
 
@@ -173,4 +196,26 @@ def held_out_trials(recogniser: Recogniser, seed: int = 100, n_partners: int = 1
                                   n_repetitions=n_repetitions, interaction=name, prefix='N')
         for partner, _ in pairs:
             trials.append(run_trial(recogniser, partner, name, rules))
+    return TrialSet(list(recogniser.names), trials)
+
+
+def held_out_follow_trials(recogniser: Recogniser, seed: int = 100, n_partners: int = 10,
+                           rules: InteractionConfig | None = None) -> TrialSet:
+    """The demonstrations' own protocol on new participants: every interaction's four static
+    test trajectories (new end points; speeds fast, normal, slow, normal) with the robot moving
+    open loop and ``n_partners`` new participants following it (``protocol.static_test_set``).
+    The hand streams are then recognised as in :func:`held_out_trials` (onset and duration
+    read off each stream, :func:`reach_times`). Not a deployable scenario (the robot moves
+    first), but the one where the test partners behave like the demonstrators."""
+    from bip_ros.sim.protocol import Simulator, static_test_set
+    sim = Simulator.load(seed)
+    trials = []
+    for name in recogniser.names:
+        recs = static_test_set(seed, n_trained=0, n_new=n_partners,
+                               speeds=('fast', 'normal', 'slow', 'normal'), n_repetitions=1,
+                               sim=sim, interaction=name, duration_s=8.0)
+        for r in recs:
+            onset, duration = reach_times(r.hand_t, r.hand)
+            trials.append(run_stream(recogniser, r.hand_t, r.hand, name, onset, duration,
+                                     r.info.get('speed', ''), rules))
     return TrialSet(list(recogniser.names), trials)
