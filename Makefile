@@ -68,16 +68,19 @@ lint: $(VENV)/.deps
 bench: install
 	$(PY) bench/filter_speed.py
 
-# Mutation testing of the filter, model validation, limiter and watchdog (docs/MUTATION.md):
-# mutmut (requirements-mutation.txt) with the fast unit tests of setup.cfg [mutmut]; writes
-# out/mutation/report.txt (score per module, every survivor). Slow (~15 min on 2 cores): not part
-# of `make test`. Results are cached in out/mutation/mutants; rm -rf it for a fresh run.
-MUTANTS := bip_ros.core.filter.* bip_ros.core.model.*validate__mutmut_* \
-	bip_ros.core.model.*load__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.*
+# Mutation testing of the filter, model validation, limiter, watchdog and bag reader
+# (docs/MUTATION.md): mutmut (requirements-mutation.txt) with the fast unit tests of setup.cfg
+# [mutmut]; writes out/mutation/report.txt (score per module, every survivor). Slow (~15 min on
+# 2 cores): not part of `make test`. Results are cached in out/mutation/mutants; rm -rf it for a
+# fresh run. One module: make mutation MUTANTS='bip_ros.io.bags.read.*'; MUTATION_JOBS: workers.
+MUTANTS ?= bip_ros.core.filter.* bip_ros.core.model.*validate__mutmut_* \
+	bip_ros.core.model.*load__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.* \
+	bip_ros.io.bags.read.*
+MUTATION_JOBS ?= 1
 mutation: $(VENV)/.deps
 	$(PY) -m pip install -q -r requirements-mutation.txt
 	mkdir -p out/mutation
-	nice -n 19 $(VENV)/bin/mutmut run --max-children 2 $(foreach m,$(MUTANTS),'$(m)') \
+	nice -n 19 $(VENV)/bin/mutmut run --max-children $(MUTATION_JOBS) $(foreach m,$(MUTANTS),'$(m)') \
 		> out/mutation/run.log 2>&1 || (tail -c 3000 out/mutation/run.log; exit 1)
 	$(PY) test/mutation_report.py out/mutation/mutants out/mutation/report.txt
 

@@ -30,6 +30,7 @@ MODULES = [
     ('limiter (control/limits.py)', 'bip_ros/control/limits.py.meta', ['bip_ros.control.limits.*']),
     ('watchdog (control/watchdog.py)', 'bip_ros/control/watchdog.py.meta',
      ['bip_ros.control.watchdog.*']),
+    ('bag reader (io/bags/read.py)', 'bip_ros/io/bags/read.py.meta', ['bip_ros.io.bags.read.*']),
 ]
 
 # mutmut's exit-code meaning (mutmut/stats.py); anything else is "suspicious".

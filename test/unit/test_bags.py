@@ -327,9 +327,14 @@ def test_any_truncation_gives_a_prefix_or_bag_error(tmp_path_factory, written, f
 
 
 def test_corrupted_bytes_never_raise_anything_but_bag_error(tmp_path, written):
-    src, _ = written
+    """32 random bytes overwritten: a BagError (one line naming the bag), or a Recording. With
+    the metadata, rosbags reads the bag, so a Recording has every message (no silent prefix);
+    without it, the recovery path reads it, always with the warning."""
+    src, rec = written
     data = (src / 'demo.mcap').read_bytes()
+    full = [len(rec.hand_t), len(rec.reference_t), len(rec.state_t)]
     rng = np.random.default_rng(1)
+    outcomes = []
     for k in range(12):
         bag = copy_bag(src, tmp_path / f'bad{k}')
         damaged = bytearray(data)
@@ -338,8 +343,24 @@ def test_corrupted_bytes_never_raise_anything_but_bag_error(tmp_path, written):
         (bag / 'demo.mcap').write_bytes(bytes(damaged))
         if k % 2:
             (bag / 'metadata.yaml').unlink()
-        got = _read_damaged(bag)
-        assert got is None or isinstance(got, Recording)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            try:
+                got = read_recording(bag)
+            except BagError as exc:
+                assert '\n' not in str(exc) and str(bag) in str(exc), k
+                got = None
+        warned = any(issubclass(w.category, BagRecoveryWarning) for w in caught)
+        outcomes.append('error' if got is None else 'recording')
+        if got is None:
+            continue
+        lengths = [len(got.hand_t), len(got.reference_t), len(got.state_t)]
+        if k % 2 == 0:
+            assert (warned, lengths) == (False, full), k
+        else:
+            assert warned, k
+    # this seed damages some bags beyond reading and leaves others readable: both are checked
+    assert sorted(set(outcomes)) == ['error', 'recording']
 
 
 def _write_custom_bag(path: Path, topics, messages):
