@@ -130,7 +130,9 @@ def test_a_damaged_tail_of_a_recovered_bag_gives_the_prefix_with_a_warning(tmp_p
     text = str(warning.message)
     assert text.startswith(f'{bag}: damaged bag read up to its last complete chunk (')
     assert 'metadata' in text  # rosbags' reason for giving up on the bag
-    assert warning.filename == __file__  # attributed to the caller of read_streams
+    # attributed to a caller, not to the reader (mutmut's trampoline frames rule out checking
+    # for this file exactly)
+    assert 'bip_ros' not in Path(warning.filename).parts, warning.filename
 
 
 def test_a_recovered_bag_whose_first_message_is_bad_is_an_error(tmp_path):
