@@ -25,7 +25,7 @@ from bip_ros.experiment.lag import measure, summarize_runs  # noqa: E402
 
 def _row(label: str, speed: str, r: dict) -> str:
     return (f'| {label} | {speed} | {r["lag_s"] * 1e3:.0f} ms | {r["rmse_pa"] / 1e3:.2f} kPa | '
-            f'{r["rmse_above_noise_pa"] / 1e3:.2f} kPa | '
+            f'{r["rmse_above_noise_pa"] / 1e3:.2f} kPa | {r["rmse_true_pa"] / 1e3:.2f} kPa | '
             f'{int(r["outside"])} / {int(r["samples"])} ({100 * r["outside_share"]:.2f} %) | '
             f'{r["ttc"]:.3f} | {r["final_phase_min"]:.3f} | {int(r["n"])} |')
 
@@ -47,8 +47,9 @@ def main() -> None:
     model = BipModel.load(paths.default_model_path())
     sim = Simulator.load(args.seed)
     print('| features | speed | lag (moving muscles, median) | RMSE pred vs meas | '
-          'RMSE above sensor noise | outside reachable set | TTC | min final phase | n |')
-    print('|---|---|---|---|---|---|---|---|---|')
+          'RMSE above sensor noise | RMSE pred vs true pressure | outside reachable set | TTC | '
+          'min final phase | n |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
     for on in (False, True):
         if args.only is not None and on != (args.only == 'on'):
             continue

@@ -113,6 +113,7 @@ class LagStats:
     corr: np.ndarray                  # (n,) peak correlation
     moving: np.ndarray                # (n,) bool
     rmse_pa: float                    # measured vs predicted, all muscles, over the interaction
+    rmse_true_pa: float = float('nan')  # the same against the true (noise-free) pressure
     n_outside: int = 0                # published samples outside the reachable set
     n_samples: int = 0                # published samples (points x muscles)
     extra: dict = field(default_factory=dict)
@@ -153,9 +154,10 @@ def outside_share(trajs: list[Trajectory], reach: ReachableSet,
 def lag_stats(trajs: list[Trajectory], state_t: np.ndarray, state: np.ndarray,
               span: tuple[float, float], min_span_pa: float = 20e3, max_lag_s: float = 1.0,
               reach: ReachableSet | None = None,
-              start: np.ndarray | None = None) -> LagStats:
+              start: np.ndarray | None = None, truth: np.ndarray | None = None) -> LagStats:
     """Lag per moving muscle, RMSE over ``span`` (the interaction, s) and, with ``reach``, the
-    published samples outside it."""
+    published samples outside it; with ``truth`` (the noise-free pressure at ``state_t``, a
+    simulator's) also the RMSE against it."""
     state_t = np.asarray(state_t, float)
     state = np.asarray(state, float)
     n = state.shape[1]
@@ -175,6 +177,9 @@ def lag_stats(trajs: list[Trajectory], state_t: np.ndarray, state: np.ndarray,
             win = moving_window(tg, mg[:, j])
             lag[j], corr[j] = xcorr_lag(tg, pg[:, j], mg[:, j], win, max_lag_s)
     out = LagStats(lag, corr, moving, rmse)
+    if truth is not None:
+        e = np.asarray(truth, float)[sel][good] - pred[good]
+        out.rmse_true_pa = float(np.sqrt(np.mean(e ** 2))) if e.size else float('nan')
     if reach is not None:
         out.n_outside, out.n_samples = outside_share(trajs, reach, start)
     return out

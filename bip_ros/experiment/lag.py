@@ -44,18 +44,21 @@ def trajectories(history) -> list[Trajectory]:
             for s in history.steps if s.times is not None]
 
 
-def interaction_lag(rec, history, reach: ReachableSet, duration_s: float) -> LagStats:
-    """Lag, RMSE and reachability of one closed-loop interaction (window: go to the end)."""
+def interaction_lag(rec, history, reach: ReachableSet, duration_s: float,
+                    truth: np.ndarray | None = None) -> LagStats:
+    """Lag, RMSE and reachability of one closed-loop interaction (window: go to the end);
+    ``truth``: the plant's noise-free pressure at the state stamps (RMSE without the noise)."""
     trajs = trajectories(history)
     t0 = trajs[0].stamp if trajs else 0.0
     return lag_stats(trajs, rec.state_t, rec.state, (t0, duration_s), reach=reach,
-                     start=np.asarray(rec.reference[0], float))
+                     start=np.asarray(rec.reference[0], float), truth=truth)
 
 
 def summarize_runs(runs: list[RunLag], noise_pa: float | None = None,
                    ) -> dict[str, dict[str, float]]:
-    """Per speed: median moving-muscle lag (s), mean RMSE (Pa) and the part of it above the
-    sensor noise (``sqrt(RMSE^2 - noise^2)``; ``noise_pa`` default: config/plant.yaml), outside
+    """Per speed: median moving-muscle lag (s), mean RMSE (Pa), the part of it above the
+    sensor noise (``sqrt(RMSE^2 - noise^2)``; ``noise_pa`` default: config/plant.yaml) and the
+    RMSE against the true pressure (NaN without one), outside
     share, mean TTC, minimum final phase, number of runs."""
     if noise_pa is None:
         from bip_ros.params import load_node
@@ -72,6 +75,7 @@ def summarize_runs(runs: list[RunLag], noise_pa: float | None = None,
                       'rmse_above_noise_pa': float(np.mean(
                           [np.sqrt(max(r.stats.rmse_pa ** 2 - noise_pa ** 2, 0.0))
                            for r in rs])),
+                      'rmse_true_pa': float(np.mean([r.stats.rmse_true_pa for r in rs])),
                       'outside_share': n_out / n_all if n_all else 0.0,
                       'outside': float(n_out), 'samples': float(n_all),
                       'ttc': float(np.mean([r.ttc for r in rs])),
@@ -93,12 +97,13 @@ def measure(model, sim, compensate: bool, seed: int = 0, n_new: int = 2,
     base = config if config is not None else BipPolicyConfig()
     cfg = replace(base, compensate_lag=compensate, feasible=compensate)
     policies = [BipPolicy(model, sim.muscles, cfg) for _ in pairs]
+    truth: list = []
     recs = run_interactions([p for p, _ in pairs], policies, duration_s, sim=sim,
-                            seed=seed + 2, infos=[i for _, i in pairs])
+                            seed=seed + 2, infos=[i for _, i in pairs], truth=truth)
     reach = policies[0].reach
     out = []
-    for rec, pol in zip(recs, policies):
-        st = interaction_lag(rec, pol.history, reach, duration_s)
+    for rec, pol, tru in zip(recs, policies, truth):
+        st = interaction_lag(rec, pol.history, reach, duration_s, tru)
         out.append(RunLag(rec.info['speed'], st, ttc(rec), float(pol.history.phase[-1]),
                           rec, pol.history))
     return out

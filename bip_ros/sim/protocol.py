@@ -77,8 +77,13 @@ def run_interactions(partners: Sequence[Partner], policies: Sequence[RobotPolicy
                      duration_s: float = 10.0, sim: Simulator | None = None, seed: int = 0,
                      infos: Sequence[dict] | None = None, plant_rate_hz: float | None = None,
                      policy_rate_hz: float = 10.0, hand_rate_hz: float = 30.0,
-                     state_rate_hz: float = 100.0, progress: bool = False) -> list[Recording]:
-    """Simulate ``len(partners)`` interactions side by side; one ``Recording`` each."""
+                     state_rate_hz: float = 100.0, progress: bool = False,
+                     truth: list | None = None) -> list[Recording]:
+    """Simulate ``len(partners)`` interactions side by side; one ``Recording`` each.
+
+    ``truth``, a list, receives one (K, n_muscles) array per interaction: the plant's true
+    (noise-free) pressure at the ``state`` stamps, for metrics that must not count the
+    sensor noise."""
     if len(partners) != len(policies):
         raise ValueError('need one policy per partner')
     sim = sim if sim is not None else Simulator.load()
@@ -99,6 +104,7 @@ def run_interactions(partners: Sequence[Partner], policies: Sequence[RobotPolicy
     refs: list[np.ndarray] = []
     st_t: list[float] = []
     states: list[np.ndarray] = []
+    trues: list[np.ndarray] = []
     next_hand = next_ref = 0
     eps = 1e-9
     steps = range(n_steps)
@@ -127,10 +133,15 @@ def run_interactions(partners: Sequence[Partner], policies: Sequence[RobotPolicy
         if i % state_every == 0:
             st_t.append(t)
             states.append(meas)
+            if truth is not None:
+                trues.append(plant.true_pressure)
         meas = plant.step(pid.step(ref, meas, dt), dt)
     names = list(sim.muscles.names)
     ref_arr = np.asarray(refs).reshape(len(ref_t), b, n)
     st_arr = np.asarray(states).reshape(len(st_t), b, n)
+    if truth is not None:
+        tr_arr = np.asarray(trues).reshape(len(st_t), b, n)
+        truth.extend(tr_arr[:, k].copy() for k in range(b))
     out = []
     for k in range(b):
         out.append(Recording(np.asarray(hand_t), np.asarray(hands[k]), np.asarray(ref_t),
