@@ -1,9 +1,9 @@
 """Hand observation -> /bip/trajectory latency and node rates of the running graph.
 
-Two graph runs (sim_partner, fast reach): /bip/trajectory at 3 Hz, then after every
-observation (30 Hz). Prints latency p50/p99 (receive of the hand message -> receive of the
+Two graph runs (sim_partner, fast reach): /bip/trajectory at bip_node's default rate (10 Hz),
+then after every observation (30 Hz). Prints latency p50/p99 (receive of the hand message -> receive of the
 trajectory stamped with it, both in this process), the achieved rates (hand 30, trajectory
-3/30, reference 10, driver loop 500 Hz) and the driver loop's period p50/p99 beside a bare
+10/30, reference 10, driver loop 500 Hz) and the driver loop's period p50/p99 beside a bare
 Python absolute-deadline 500 Hz loop run in this process at the same time.
 Targets: p99 <= 10 ms at 30 Hz publishing; driver mean rate >= 495 Hz.
 Each run is made with the driver's ``sim`` backend (sim_plant node, 500 Hz over DDS) and with
@@ -65,7 +65,7 @@ def main() -> None:
     for backend, per_obs in ((b, p) for b in backends for p in (False, True)):
         s = one(per_obs, a.duration, backend)
         g = lambda k: s.get(k, float('nan'))  # noqa: E731
-        print(f'[{backend}] publishing {"per observation" if per_obs else "3 Hz"}: hand->trajectory '
+        print(f'[{backend}] publishing {"per observation" if per_obs else f"{RunOptions.publish_rate_hz:g} Hz"}: hand->trajectory '
               f'latency p50 {g("latency_ms_p50"):.2f} ms p99 {g("latency_ms_p99"):.2f} ms | '
               f'rates hand {g("rate_hand_hz"):.1f} traj {g("rate_trajectory_hz"):.1f} ref '
               f'{g("rate_reference_hz"):.1f} driver {g("driver_rate_hz"):.1f} Hz | driver '

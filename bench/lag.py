@@ -11,7 +11,7 @@ Time-to-Completion and the lowest final phase.
 With ``--graph`` it also runs ``bip-ros handshake`` (the node graph, simulated partner) with
 the graph's defaults and prints the same numbers from its analysis.
 
-    python bench/lag.py [--new 2] [--reps 1] [--seed 0] [--replan-hz 3] [--graph] [--only off|on]
+    python bench/lag.py [--new 2] [--reps 1] [--seed 0] [--replan-hz H] [--baseline] [--graph] [--only off|on]
 """
 import argparse
 import sys
@@ -36,13 +36,15 @@ def main() -> None:
     ap.add_argument('--reps', type=int, default=1)
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--only', choices=('off', 'on'), default=None)
-    ap.add_argument('--replan-hz', type=float, default=3.0,
-                    help="trajectory re-plans per second (bip_node's publish_rate_hz)")
+    ap.add_argument('--replan-hz', type=float, default=None,
+                    help="trajectory re-plans per second (default: bip_node's publish_rate_hz)")
+    ap.add_argument('--baseline', action='store_true',
+                    help="the 'off' rows at the paper's 3 Hz (before issue 13's second part)")
     ap.add_argument('--graph', action='store_true', help='also run bip-ros handshake')
     args = ap.parse_args()
     from bip_ros import paths
     from bip_ros.core.model import BipModel
-    from bip_ros.sim.closed_loop import BipPolicyConfig
+    from bip_ros.sim.closed_loop import DEFAULT_REPLAN_HZ, BipPolicyConfig
     from bip_ros.sim.protocol import Simulator
     model = BipModel.load(paths.default_model_path())
     sim = Simulator.load(args.seed)
@@ -50,14 +52,16 @@ def main() -> None:
           'RMSE above sensor noise | RMSE pred vs true pressure | outside reachable set | TTC | '
           'min final phase | n |')
     print('|---|---|---|---|---|---|---|---|---|---|')
+    hz = DEFAULT_REPLAN_HZ if args.replan_hz is None else args.replan_hz
     for on in (False, True):
         if args.only is not None and on != (args.only == 'on'):
             continue
         t0 = time.perf_counter()
+        rate = 3.0 if args.baseline and not on else hz
         runs = measure(model, sim, on, seed=args.seed, n_new=args.new, n_repetitions=args.reps,
-                       config=BipPolicyConfig(replan_hz=args.replan_hz))
+                       config=BipPolicyConfig(replan_hz=rate))
         for speed, r in summarize_runs(runs).items():
-            print(_row('on' if on else 'off', speed, r))
+            print(_row(f'{"on" if on else "off"}, {rate:g} Hz', speed, r))
         print(f'<!-- {time.perf_counter() - t0:.1f} s -->')
     if args.graph:
         from bip_ros.graph.lag_bench import graph_lag_rows

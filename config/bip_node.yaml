@@ -5,7 +5,7 @@ bip_node:
   ros__parameters:
     model_path: ''               # empty: models/default_model.npz of the package
     autostart: true              # configure + activate at start (plain `ros2 run`)
-    publish_rate_hz: 3.0         # /bip/trajectory rate ...
+    publish_rate_hz: 10.0        # /bip/trajectory rate (the paper: 3 Hz) ...
     publish_on_observation: false  # ... or after every hand observation (30 Hz)
     lookahead_s: 0.0             # trajectory starts this far ahead of the current phase
     feasible_trajectory: true    # project onto the reachable set (+ bip/trajectory_std)

@@ -25,7 +25,8 @@ def add_parser(sub) -> None:
     p.add_argument('--model', default=None, help='BIP model (default: the bundled one)')
     p.add_argument('--speed', default='normal', choices=('fast', 'normal', 'slow', 'none'),
                    help='sim_partner speed')
-    p.add_argument('--publish-rate', type=float, default=3.0, help='/bip/trajectory Hz')
+    p.add_argument('--publish-rate', type=float, default=None,
+                   help="/bip/trajectory Hz (default: bip_node's publish_rate_hz)")
     p.add_argument('--per-observation', action='store_true',
                    help='publish /bip/trajectory after every hand observation')
     p.add_argument('--backend', choices=('sim', 'internal'), default='sim',
@@ -47,8 +48,9 @@ def cmd_handshake(args) -> int:
     _check(args)
     from bip_ros.graph.handshake import RunOptions, run_handshake
     out = Path(args.out)
+    rate = {} if args.publish_rate is None else {'publish_rate_hz': args.publish_rate}
     opts = RunOptions(duration_s=args.duration, replay=args.replay, domain_id=args.domain_id,
-                      model=args.model, speed=args.speed, publish_rate_hz=args.publish_rate,
+                      model=args.model, speed=args.speed, **rate,
                       per_observation=args.per_observation, replay_rate=1.0,
                       log_dir=str(out / 'logs'), backend=args.backend)
     return run_handshake(opts, out)

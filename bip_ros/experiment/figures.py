@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bip_ros.experiment.settings import (CORR_WINDOW, INFERENCE_STEP, MOVING, N_PREVIOUS,
+                                         PAPER_REPLAN_HZ,
                                          PERIOD_COLOR, PERIOD_LABEL, PERIODS, SPEEDS)
 
 __all__ = ['FIGURES', 'draw_figures', 'trajectory_muscle', 'fig_ttc', 'fig_phase_periods',
@@ -151,11 +152,16 @@ def pick_trajectory_cases(items):
 
 
 def inference_step(steps) -> int:
-    """The step about 50 % through the interaction: the paper's 17th step, or the first step
-    at phase >= 0.5 when that comes earlier (in simulation the phase reaches ~1 by the 17th
-    step, 5.3 s, and the trajectory would be a single point)."""
+    """The step about 50 % through the interaction: the last one by the time of the paper's
+    17th step (16 steps at its 3 Hz after the first, 5.3 s; the same step at any re-plan
+    rate), or the first step at phase >= 0.5 when that comes earlier (in simulation the
+    phase reaches ~1 by 5.3 s, and the trajectory would be a single point)."""
+    if not steps:
+        return 0
+    t17 = steps[0].t + INFERENCE_STEP / PAPER_REPLAN_HZ + 1e-6
+    paper = max(sum(1 for st in steps if st.t <= t17) - 1, 0)
     half = next((j for j, st in enumerate(steps) if st.phase >= 0.5), len(steps) - 1)
-    return max(min(INFERENCE_STEP, half, len(steps) - 1), 0)
+    return max(min(paper, half, len(steps) - 1), 0)
 
 
 def fig_predicted(path, items, muscle, muscle_name):

@@ -18,7 +18,8 @@ import numpy as np
 
 from bip_ros.experiment.settings import RATE_HZ
 from bip_ros.io.recording import Recording
-from bip_ros.sim.closed_loop import REPORT_INTERACTION, InferenceStep, PolicyHistory
+from bip_ros.sim.closed_loop import (DEFAULT_REPLAN_HZ, REPORT_INTERACTION, InferenceStep,
+                                     PolicyHistory)
 from bip_ros.sim.partner import Partner, partner_to_dict
 
 __all__ = ['GraphReportOptions', 'bip_node_params', 'window_to_recording', 'run_bip_graph']
@@ -40,9 +41,11 @@ class GraphReportOptions:
 
 def bip_node_params(phase_accel_noise: float) -> dict:
     """bip_node settings that make it run the core ``BipPolicy``'s loop: same filter noise,
-    3 Hz trajectories on a 0.1 s grid up to 300 points, started and ended only by the runner."""
+    trajectories at its re-plan rate on a 0.1 s grid up to 300 points, started and ended
+    only by the runner."""
     return {'phase_accel_noise': float(phase_accel_noise), 'measurement_noise_scale': 1.0,
-            'publish_rate_hz': 3.0, 'publish_on_observation': False, 'trajectory_dt': 0.1,
+            'publish_rate_hz': float(DEFAULT_REPLAN_HZ), 'publish_on_observation': False,
+            'trajectory_dt': 0.1,
             'lookahead_s': 0.0, 'max_trajectory_points': 300,
             # the core path's interaction rules: started at the go signal, not ended by the
             # rules inside the window (a stalled partner timer is not a lost person)

@@ -36,6 +36,7 @@ class RunLag:
     final_phase: float
     rec: object = None
     history: object = None
+    truth: object = None          # (K, n) true pressure at rec.state_t (simulator), or None
 
 
 def trajectories(history) -> list[Trajectory]:
@@ -105,7 +106,7 @@ def measure(model, sim, compensate: bool, seed: int = 0, n_new: int = 2,
     for rec, pol, tru in zip(recs, policies, truth):
         st = interaction_lag(rec, pol.history, reach, duration_s, tru)
         out.append(RunLag(rec.info['speed'], st, ttc(rec), float(pol.history.phase[-1]),
-                          rec, pol.history))
+                          rec, pol.history, tru))
     return out
 
 

@@ -6,6 +6,7 @@ import json
 import numpy as np
 
 from bip_ros.experiment.lag import lag_markdown
+from bip_ros.sim.closed_loop import DEFAULT_REPLAN_HZ
 from bip_ros.experiment.claims import HOLDS
 from bip_ros.experiment.evidence import evidence, fmt as _fmt
 from bip_ros.experiment.settings import (PERIOD_LABEL, PERIODS, SIGNIFICANCE, SPEEDS,
@@ -75,7 +76,7 @@ def _graph_markdown(gi: dict) -> list[str]:
         f'core path (largest gap between received hand samples {gaps * 1e3:.0f} ms); the '
         f'phase rows are the `/bip/phase` messages, the inference steps the '
         f'`/bip/trajectory` messages. The model is the one trained above (`graph/model.npz`); '
-        f"bip_node's filter noise, 3 Hz re-plans and 0.1 s steps match the core path, while "
+        f"bip_node's filter noise, {DEFAULT_REPLAN_HZ:g} Hz re-plans and 0.1 s steps match the core path, while "
         f'the smoother node also rate-limits (`max_rate_fraction`). The static scenarios '
         f'are open loop (no BIP) and stay on the core simulator. Shutdown: '
         f'{"clean" if not bad else "exit codes " + json.dumps(bad)}; logs: `graph/logs`.'
@@ -121,7 +122,8 @@ def _protocol(summary: dict, exp, n_test: int) -> list[str]:
         ('- Closed loop of the core path (`bip_ros.sim.closed_loop.BipPolicy`; in this run '
          'bip_node, smoother and pam_driver do the same, next item): ' if gi else
          '- Closed loop (`bip_ros.sim.closed_loop.BipPolicy`): ') + 'every 30 Hz hand sample '
-        'into the filter, a trajectory from the current phase to 1 re-planned at 3 Hz (0.1 s '
+        'into the filter, a trajectory from the current phase to 1 re-planned at '
+        f'{DEFAULT_REPLAN_HZ:g} Hz (bip_node\'s default; the paper: 3 Hz; 0.1 s '
         'steps), sampled and alpha-beta smoothed (alpha 0.5, beta 0.1) at 10 Hz, clamped to the '
         'muscle limits, tracked by the 500 Hz PID and plant. Filter phase-acceleration noise '
         f'{summary["phase_accel_noise"]:g} 1/s^3.',
@@ -176,9 +178,10 @@ def _trajectory_section(muscle_name: str) -> list[str]:
         '## 3. Predicted pressure trajectories',
         '',
         f'Muscle {muscle_name} (largest spread of the final BIP references '
-        f'over the participants\' end points). Blue: the trajectory of the 17th inference step '
-        f'(about 50 % of the interaction at 3 Hz), or of the first step at phase >= 0.5 when '
-        f'that is earlier (here the phase is near 1 by the 17th step, 5.3 s); red: up to 15 '
+        f'over the participants\' end points). Blue: the trajectory of the inference step at '
+        f'the time of the paper\'s 17th (5.3 s at its 3 Hz; about 50 % of the interaction), or '
+        f'of the first step at phase >= 0.5 when that is earlier (here the phase is near 1 by '
+        f'5.3 s); red: up to 15 '
         f'previous ones; gray: measured '
         f'pressure; orange: human hand x. Top: normal speed; middle: the fast interaction with '
         f'the nearest end point; bottom: the fast interaction with the most different end point.',

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 __all__ = ['ProtocolSize', 'FULL', 'QUICK', 'TTC_WINDOW_S', 'TTC_THRESHOLD_M2',
            'TTC_THRESHOLD_MPA2', 'SIGNIFICANCE', 'PHASE_TOLERANCE', 'SPEEDS', 'MOVING', 'PERIODS',
-           'PERIOD_LABEL', 'PERIOD_COLOR', 'STATIC_SPEED', 'INFERENCE_STEP', 'N_PREVIOUS',
+           'PERIOD_LABEL', 'PERIOD_COLOR', 'STATIC_SPEED', 'INFERENCE_STEP', 'PAPER_REPLAN_HZ', 'N_PREVIOUS',
            'CORR_WINDOW', 'RATE_HZ']
 
 RATE_HZ = 30.0               # hand rate of every simulated interaction
@@ -20,7 +20,8 @@ PERIODS = ('before', 'moving', 'after')
 PERIOD_LABEL = {'before': 'before move', 'moving': 'moving', 'after': 'after move'}
 PERIOD_COLOR = {'before': 'tab:red', 'moving': 'tab:green', 'after': 'tab:blue'}
 STATIC_SPEED = 'normal'
-INFERENCE_STEP = 16          # the 17th inference step (0-based index)
+INFERENCE_STEP = 16          # the 17th inference step (0-based index) ...
+PAPER_REPLAN_HZ = 3.0        # ... at the paper's re-plan rate: 16 / 3 Hz = 5.3 s in
 N_PREVIOUS = 15
 CORR_WINDOW = 30             # sliding Pearson window: 1 s at 30 Hz
 

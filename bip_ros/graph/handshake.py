@@ -27,6 +27,7 @@ from bip_ros.graph.errors import GraphError
 from bip_ros.graph.monitor import Monitor
 from bip_ros.graph.plots import plot_from_summary_monitor
 from bip_ros.graph.processes import Graph, resolve_domain_id
+from bip_ros.params import node_spec
 
 __all__ = ['RunOptions', 'start_graph', 'run_handshake']
 
@@ -44,7 +45,7 @@ class RunOptions:
     speed: str = 'normal'
     participant: int = 0
     seed: int = 0
-    publish_rate_hz: float = 3.0
+    publish_rate_hz: float = node_spec('bip_node')['publish_rate_hz'].default
     per_observation: bool = False
     startup_timeout_s: float = 60.0
     bip_params: dict = field(default_factory=dict)

@@ -4,9 +4,9 @@
 
 1. **filter** (bip node): every new 30 Hz hand sample is assimilated into a ``BipFilter``
    (a tracking dropout, a NaN row, only advances the filter in time);
-2. **trajectory** (bip node): every ``round(hand_rate_hz / replan_hz)``-th sample (3 Hz by
-   default, up to every observation) the filter rolls out the controlled DoFs from the
-   current phase to 1 on a ``trajectory_step_s`` time grid, stamped with that sample's time
+2. **trajectory** (bip node): every ``round(hand_rate_hz / replan_hz)``-th sample (bip_node's
+   ``publish_rate_hz``, 10 Hz by default, up to every observation) the filter rolls out the
+   controlled DoFs from the current phase to 1 on a ``trajectory_step_s`` time grid, stamped with that sample's time
    (``time_from_start`` = rollout ``times``);
 3. **smoother** (smoother node): at every policy call (10 Hz in ``run_interactions``) the
    latest trajectory is sampled at ``t - stamp`` (linear interpolation, ends held), passed
@@ -41,7 +41,7 @@ from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.sim.lag_id import resolve_lag
 
-__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'REPORT_INTERACTION', 'BipPolicyConfig', 'InferenceStep',
+__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'DEFAULT_REPLAN_HZ', 'REPORT_INTERACTION', 'BipPolicyConfig', 'InferenceStep',
            'PolicyHistory', 'BipPolicy']
 
 
@@ -49,6 +49,11 @@ DEFAULT_PHASE_ACCEL_NOISE: float = node_spec('bip_node')['phase_accel_noise'].de
 """Phase-acceleration noise of the closed loop's filter: bip_node's ``phase_accel_noise``
 (``bip_ros.params.nodes.bip_node``), so the report and the graph run the same filter. Its
 default is negative: the model's value (chosen by cross-validation at training)."""
+
+
+DEFAULT_REPLAN_HZ: float = node_spec('bip_node')['publish_rate_hz'].default
+"""Trajectory re-plans per second: bip_node's ``publish_rate_hz`` (10 Hz; the paper's 3 Hz
+leaves 0.3 s old predictions between re-plans, bench/lag.py)."""
 
 
 DEFAULT_COMPENSATE_LAG: bool = node_spec('smoother')['compensate_lag'].default
@@ -80,7 +85,7 @@ def _default_filter_config() -> FilterConfig:
 class BipPolicyConfig:
     """Rates and smoothing of the closed loop."""
 
-    replan_hz: float = 3.0            # trajectory re-plans per second (<= hand rate)
+    replan_hz: float = DEFAULT_REPLAN_HZ  # trajectory re-plans per second (<= hand rate)
     hand_rate_hz: float = 30.0        # rate of the hand samples (sets the re-plan stride)
     trajectory_step_s: float = 0.1    # time step of a predicted trajectory
     lookahead_s: float = 0.0          # start each trajectory this far ahead of the filter

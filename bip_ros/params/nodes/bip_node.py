@@ -20,7 +20,8 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       'package', read_only=True),
     P('autostart', 'bool', True, 'configure and activate at start (plain ros2 run)',
       read_only=True),
-    P('publish_rate_hz', 'float', 3.0, '/bip/trajectory rate', 'Hz', 0.1, 100.0, dynamic=True),
+    P('publish_rate_hz', 'float', 10.0, '/bip/trajectory rate (the paper: 3 Hz; 10 Hz halves the '
+      'prediction-vs-measured RMSE, bench/lag.py)', 'Hz', 0.1, 100.0, dynamic=True),
     P('publish_on_observation', 'bool', False, 'publish /bip/trajectory after every hand '
       'observation (30 Hz) instead', dynamic=True),
     P('lookahead_s', 'float', 0.0, 'trajectory starts this far ahead of the current phase',
