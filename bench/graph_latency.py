@@ -65,7 +65,8 @@ def main() -> None:
     for backend, per_obs in ((b, p) for b in backends for p in (False, True)):
         s = one(per_obs, a.duration, backend)
         g = lambda k: s.get(k, float('nan'))  # noqa: E731
-        print(f'[{backend}] publishing {"per observation" if per_obs else f"{RunOptions.publish_rate_hz:g} Hz"}: hand->trajectory '
+        mode = 'per observation' if per_obs else f'{RunOptions.publish_rate_hz:g} Hz'
+        print(f'[{backend}] publishing {mode}: hand->trajectory '
               f'latency p50 {g("latency_ms_p50"):.2f} ms p99 {g("latency_ms_p99"):.2f} ms | '
               f'rates hand {g("rate_hand_hz"):.1f} traj {g("rate_trajectory_hz"):.1f} ref '
               f'{g("rate_reference_hz"):.1f} driver {g("driver_rate_hz"):.1f} Hz | driver '

@@ -76,7 +76,8 @@ def _graph_markdown(gi: dict) -> list[str]:
         f'core path (largest gap between received hand samples {gaps * 1e3:.0f} ms); the '
         f'phase rows are the `/bip/phase` messages, the inference steps the '
         f'`/bip/trajectory` messages. The model is the one trained above (`graph/model.npz`); '
-        f"bip_node's filter noise, {DEFAULT_REPLAN_HZ:g} Hz re-plans and 0.1 s steps match the core path, while "
+        f"bip_node's filter noise, {DEFAULT_REPLAN_HZ:g} Hz re-plans and 0.1 s steps match the "
+        f'core path, while '
         f'the smoother node also rate-limits (`max_rate_fraction`). The static scenarios '
         f'are open loop (no BIP) and stay on the core simulator. Shutdown: '
         f'{"clean" if not bad else "exit codes " + json.dumps(bad)}; logs: `graph/logs`.'

@@ -4,10 +4,10 @@
 
 1. **filter** (bip node): every new 30 Hz hand sample is assimilated into a ``BipFilter``
    (a tracking dropout, a NaN row, only advances the filter in time);
-2. **trajectory** (bip node): every ``round(hand_rate_hz / replan_hz)``-th sample (bip_node's
-   ``publish_rate_hz``, 10 Hz by default, up to every observation) the filter rolls out the
-   controlled DoFs from the current phase to 1 on a ``trajectory_step_s`` time grid, stamped with that sample's time
-   (``time_from_start`` = rollout ``times``);
+2. **trajectory** (bip node): every ``round(hand_rate_hz / replan_hz)``-th sample
+   (bip_node's ``publish_rate_hz``, 10 Hz by default, up to every observation) the filter
+   rolls out the controlled DoFs from the current phase to 1 on a ``trajectory_step_s`` time
+   grid, stamped with that sample's time (``time_from_start`` = rollout ``times``);
 3. **smoother** (smoother node): at every policy call (10 Hz in ``run_interactions``) the
    latest trajectory is sampled at ``t - stamp`` (linear interpolation, ends held), passed
    through an ``AlphaBetaSmoother`` (reset to the rest pressures) and clamped to the muscle
@@ -41,8 +41,8 @@ from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.sim.lag_id import resolve_lag
 
-__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'DEFAULT_REPLAN_HZ', 'REPORT_INTERACTION', 'BipPolicyConfig', 'InferenceStep',
-           'PolicyHistory', 'BipPolicy']
+__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'DEFAULT_REPLAN_HZ', 'REPORT_INTERACTION',
+           'BipPolicyConfig', 'InferenceStep', 'PolicyHistory', 'BipPolicy']
 
 
 DEFAULT_PHASE_ACCEL_NOISE: float = node_spec('bip_node')['phase_accel_noise'].default

@@ -98,3 +98,52 @@ def test_identify_lag_command_stores_the_lag_in_the_model(tmp_path):
     lag = BipModel.load(out).lag
     assert lag is not None and lag.n == 27 and np.all(lag.lead_s > 0)
     assert main(['identify-lag', str(out), str(tmp_path / 'nothing')]) == 2
+
+
+def test_lag_stats_rmse_against_the_true_pressure_leaves_out_the_noise():
+    t = np.arange(0, 5, 0.01)
+    pred = np.column_stack([_ramp(t), np.full(t.size, 1e5)])
+    true = np.column_stack([_ramp(t - 0.05), np.full(t.size, 1e5)])
+    noise = np.random.default_rng(1).normal(0, 2000, true.shape)
+    st = lag_stats([Trajectory(0.0, t, pred)], t, true + noise, (0.0, 5.0), truth=true)
+    exact = float(np.sqrt(np.mean((true - pred) ** 2)))
+    assert st.rmse_true_pa == pytest.approx(exact, rel=1e-9)
+    assert st.rmse_pa == pytest.approx(np.hypot(exact, 2000), rel=0.05)
+    assert np.isnan(lag_stats([Trajectory(0.0, t, pred)], t, true, (0.0, 5.0)).rmse_true_pa)
+
+
+def test_run_interactions_reports_the_true_pressure_under_the_sensor_noise():
+    from bip_ros.sim.protocol import OpenLoopPolicy, Simulator, run_interactions, \
+        bip_test_partners
+    sim = Simulator.load(0)
+    rest = np.asarray(sim.muscles.rest_pa, float)
+    partner, info = bip_test_partners(seed=0, n_trained=1, n_new=0, speeds=('normal',),
+                                      n_repetitions=1)[0]
+    pol = OpenLoopPolicy(rest, np.clip(rest + 50e3, sim.muscles.min_pa, sim.muscles.max_pa),
+                         0.2, 1.0)
+    truth: list = []
+    rec = run_interactions([partner], [pol], 2.0, sim=sim, infos=[info], truth=truth)[0]
+    assert len(truth) == 1 and truth[0].shape == rec.state.shape
+    err = rec.state - truth[0]
+    assert np.std(err) == pytest.approx(sim.plant.sensor_noise_std_pa, rel=0.1)
+    assert np.abs(truth[0][-1] - rest).max() > 20e3          # it is the moving pressure
+
+
+def test_faster_replanning_reduces_the_rmse_and_mirrors_bip_node():
+    from bip_ros import paths
+    from bip_ros.core.model import BipModel
+    from bip_ros.experiment.lag import measure, summarize_runs
+    from bip_ros.params import node_spec
+    from bip_ros.sim.closed_loop import BipPolicyConfig
+    from bip_ros.sim.protocol import Simulator
+    assert BipPolicyConfig().replan_hz == node_spec('bip_node')['publish_rate_hz'].default
+    model = BipModel.load(paths.default_model_path())
+    sim = Simulator.load(0)
+    kw = dict(n_new=1, speeds=('normal',))
+    paper = summarize_runs(measure(model, sim, False, config=BipPolicyConfig(replan_hz=3.0),
+                                   **kw))['normal']
+    now = summarize_runs(measure(model, sim, True, **kw))['normal']
+    assert now['rmse_true_pa'] < 0.6 * paper['rmse_true_pa']
+    assert now['rmse_pa'] < paper['rmse_pa']
+    assert now['ttc'] <= paper['ttc'] + 0.005
+    assert now['outside'] == 0

@@ -142,7 +142,7 @@ def test_policy_phase_ends_near_one_with_a_normal_partner(sim, model):
     h = pol.history
     # every sample stamped up to the last 10 Hz policy call (9.9 s) was assimilated
     assert len(h.t) == int(np.sum(rec.hand_t <= rec.reference_t[-1] + 1e-9)) == 298
-    assert len(h.steps) == 30                                  # 3 Hz re-plans over 10 s
+    assert len(h.steps) == 100               # 10 Hz re-plans (bip_node's default) over 10 s
     assert np.all(np.diff(h.phase) >= -0.05)
     assert h.phase[-1] > 0.85
     lo, hi = sim.muscles.min_pa, sim.muscles.max_pa
@@ -186,3 +186,14 @@ def test_dropouts_only_advance_the_filter(sim, model):
     ref = pol(0.1, t, hand)
     assert np.all(np.isfinite(ref)) and len(pol.history.t) == 4
     assert pol.filter.n_updates == 3
+
+
+@pytest.mark.parametrize('hz', [3.0, 10.0, 30.0])
+def test_figure_step_is_the_papers_17th_step_time_at_any_replan_rate(hz):
+    from types import SimpleNamespace
+    from bip_ros.experiment.figures import inference_step
+    steps = [SimpleNamespace(t=0.2 + k / hz, phase=0.04 * k / hz) for k in range(int(9 * hz))]
+    k = inference_step(steps)
+    assert steps[k].t == pytest.approx(0.2 + 16 / 3, abs=0.5 / hz + 1e-9)
+    fast = [SimpleNamespace(t=st.t, phase=0.3 * st.t) for st in steps]   # phase 0.5 at 1.67 s
+    assert fast[inference_step(fast)].phase >= 0.5 > fast[inference_step(fast) - 1].phase
