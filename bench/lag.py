@@ -39,7 +39,8 @@ def main() -> None:
     ap.add_argument('--replan-hz', type=float, default=None,
                     help="trajectory re-plans per second (default: bip_node's publish_rate_hz)")
     ap.add_argument('--baseline', action='store_true',
-                    help="the 'off' rows at the paper's 3 Hz (before issue 13's second part)")
+                    help="the 'off' rows as main had them before issue 13: the paper's 3 Hz "
+                         're-plans and smoother alpha/beta 0.5/0.1')
     ap.add_argument('--graph', action='store_true', help='also run bip-ros handshake')
     args = ap.parse_args()
     from bip_ros import paths
@@ -57,11 +58,15 @@ def main() -> None:
         if args.only is not None and on != (args.only == 'on'):
             continue
         t0 = time.perf_counter()
-        rate = 3.0 if args.baseline and not on else hz
+        paper = args.baseline and not on
+        cfg = (BipPolicyConfig(replan_hz=3.0, alpha=0.5, beta=0.1) if paper
+               else BipPolicyConfig(replan_hz=hz))
         runs = measure(model, sim, on, seed=args.seed, n_new=args.new, n_repetitions=args.reps,
-                       config=BipPolicyConfig(replan_hz=rate))
+                       config=cfg)
+        label = (f'{"on" if on else "off"}, {cfg.replan_hz:g} Hz, '
+                 f'alpha/beta {cfg.alpha:g}/{cfg.beta:g}')
         for speed, r in summarize_runs(runs).items():
-            print(_row(f'{"on" if on else "off"}, {rate:g} Hz', speed, r))
+            print(_row(label, speed, r))
         print(f'<!-- {time.perf_counter() - t0:.1f} s -->')
     if args.graph:
         from bip_ros.graph.lag_bench import graph_lag_rows

@@ -4,8 +4,8 @@
 smoother:
   ros__parameters:
     rate_hz: 10.0
-    alpha: 0.5                  # AlphaBetaSmoother, (0, 1]
-    beta: 0.1                   # [0, 4 - 2 alpha)
+    alpha: 0.9                  # AlphaBetaSmoother, (0, 1]; the paper: 0.5
+    beta: 0.2                   # [0, 4 - 2 alpha); the paper: 0.1
     max_rate_fraction: 0.5      # x max_rate_pa_per_s; < 1 keeps the driver's limiter idle
     compensate_lag: true        # sample ahead by the identified dead time + lag per muscle
     lag_model_path: ''          # its control_lag; empty: the default model (else the plant's)

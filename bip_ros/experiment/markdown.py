@@ -6,7 +6,7 @@ import json
 import numpy as np
 
 from bip_ros.experiment.lag import lag_markdown
-from bip_ros.sim.closed_loop import DEFAULT_REPLAN_HZ
+from bip_ros.sim.closed_loop import DEFAULT_ALPHA, DEFAULT_BETA, DEFAULT_REPLAN_HZ
 from bip_ros.experiment.claims import HOLDS
 from bip_ros.experiment.evidence import evidence, fmt as _fmt
 from bip_ros.experiment.settings import (PERIOD_LABEL, PERIODS, SIGNIFICANCE, SPEEDS,
@@ -125,7 +125,8 @@ def _protocol(summary: dict, exp, n_test: int) -> list[str]:
          '- Closed loop (`bip_ros.sim.closed_loop.BipPolicy`): ') + 'every 30 Hz hand sample '
         'into the filter, a trajectory from the current phase to 1 re-planned at '
         f'{DEFAULT_REPLAN_HZ:g} Hz (bip_node\'s default; the paper: 3 Hz; 0.1 s '
-        'steps), sampled and alpha-beta smoothed (alpha 0.5, beta 0.1) at 10 Hz, clamped to the '
+        f'steps), sampled and alpha-beta smoothed (alpha {DEFAULT_ALPHA:g}, beta '
+        f'{DEFAULT_BETA:g}; the paper: 0.5, 0.1) at 10 Hz, clamped to the '
         'muscle limits, tracked by the 500 Hz PID and plant. Filter phase-acceleration noise '
         f'{summary["phase_accel_noise"]:g} 1/s^3.',
         *(_graph_markdown(gi) if gi else []),

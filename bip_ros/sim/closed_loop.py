@@ -41,7 +41,8 @@ from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.sim.lag_id import resolve_lag
 
-__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'DEFAULT_REPLAN_HZ', 'REPORT_INTERACTION',
+__all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'DEFAULT_REPLAN_HZ', 'DEFAULT_ALPHA',
+           'DEFAULT_BETA', 'REPORT_INTERACTION',
            'BipPolicyConfig', 'InferenceStep', 'PolicyHistory', 'BipPolicy']
 
 
@@ -54,6 +55,12 @@ default is negative: the model's value (chosen by cross-validation at training).
 DEFAULT_REPLAN_HZ: float = node_spec('bip_node')['publish_rate_hz'].default
 """Trajectory re-plans per second: bip_node's ``publish_rate_hz`` (10 Hz; the paper's 3 Hz
 leaves 0.3 s old predictions between re-plans, bench/lag.py)."""
+
+
+DEFAULT_ALPHA: float = node_spec('smoother')['alpha'].default
+DEFAULT_BETA: float = node_spec('smoother')['beta'].default
+"""The smoother node's alpha-beta gains (the paper's 0.5 / 0.1 before issue 13's feasible
+trajectories removed the jumps they smooth)."""
 
 
 DEFAULT_COMPENSATE_LAG: bool = node_spec('smoother')['compensate_lag'].default
@@ -89,8 +96,8 @@ class BipPolicyConfig:
     hand_rate_hz: float = 30.0        # rate of the hand samples (sets the re-plan stride)
     trajectory_step_s: float = 0.1    # time step of a predicted trajectory
     lookahead_s: float = 0.0          # start each trajectory this far ahead of the filter
-    alpha: float = 0.5                # alpha-beta smoother gains
-    beta: float = 0.1
+    alpha: float = DEFAULT_ALPHA      # alpha-beta smoother gains (the smoother node's)
+    beta: float = DEFAULT_BETA
     record_trajectories: bool = True  # keep every predicted trajectory in the history
     filter: FilterConfig = field(default_factory=_default_filter_config)
     interaction: InteractionConfig = REPORT_INTERACTION   # start/end rules (bip_node's)

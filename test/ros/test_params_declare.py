@@ -116,8 +116,8 @@ def test_choices_and_cross_checks_refuse_with_the_specs_reason(made):
     assert t.body_selection == 'first'
     s = made('smoother')
     res = s.set_parameters([Parameter('beta', value=3.5)])[0]
-    assert not res.successful and "'alpha'/'beta'" in res.reason and s.ab.beta == 0.1
-    assert s.set_parameters([Parameter('beta', value=0.2)])[0].successful and s.ab.beta == 0.2
+    assert not res.successful and "'alpha'/'beta'" in res.reason and s.ab.beta == 0.2
+    assert s.set_parameters([Parameter('beta', value=0.3)])[0].successful and s.ab.beta == 0.3
 
 
 def test_writable_non_dynamic_values_are_kept_for_the_next_configure(made):

@@ -6,9 +6,13 @@ __all__ = ['SPEC']
 
 SPEC = NodeSpec('smoother', MUSCLE_PARAMS + (
     P('rate_hz', 'float', 10.0, '/pam/reference rate', 'Hz', 0.5, 1000.0, read_only=True),
-    P('alpha', 'float', 0.5, 'alpha-beta smoother alpha, (0, 1]', '', 1e-6, 1.0, dynamic=True),
-    P('beta', 'float', 0.1, 'alpha-beta smoother beta, [0, 4 - 2 alpha)', '', 0.0, 4.0,
-      dynamic=True),
+    # alpha/beta: the paper's 0.5 / 0.1 smooth the jumps between successive trajectories and
+    # lag the chain by ~40 ms; with feasible trajectories (bip_node) there are no jumps, and
+    # 0.9 / 0.2 take the prediction-vs-measured RMSE down by a further third (bench/lag.py)
+    P('alpha', 'float', 0.9, 'alpha-beta smoother alpha, (0, 1] (the paper: 0.5)', '', 1e-6,
+      1.0, dynamic=True),
+    P('beta', 'float', 0.2, 'alpha-beta smoother beta, [0, 4 - 2 alpha) (the paper: 0.1)', '',
+      0.0, 4.0, dynamic=True),
     P('max_rate_fraction', 'float', 0.5, 'rate limit as a fraction of max_rate_pa_per_s (< 1 '
       "keeps the driver's limiter idle)", '', 1e-3, 1.0, read_only=True),
     P('compensate_lag', 'bool', True, "sample each muscle's trajectory ahead by its identified "
