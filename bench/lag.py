@@ -70,7 +70,7 @@ def main() -> None:
         print(f'<!-- {time.perf_counter() - t0:.1f} s -->')
     if args.graph:
         from bip_ros.graph.lag_bench import graph_lag_rows
-        for line in graph_lag_rows():
+        for line in graph_lag_rows(baseline=args.baseline):
             print(line)
 
 

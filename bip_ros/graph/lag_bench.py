@@ -16,8 +16,10 @@ __all__ = ['graph_lag_rows']
 
 
 def graph_lag_rows(speeds=('fast', 'normal', 'slow'), duration_s: float = 14.0,
-                   out: Path | None = None) -> list[str]:
-    """Markdown rows: setting, speed, lag, RMSE, outside / samples, final phase."""
+                   out: Path | None = None, baseline: bool = False) -> list[str]:
+    """Markdown rows: setting, speed, lag, RMSE, outside / samples, final phase. With
+    ``baseline`` the 'off' runs also use the paper's 3 Hz re-plans and smoother alpha/beta
+    0.5/0.1 (the graph's defaults before issue 13)."""
     from bip_ros.graph.handshake import RunOptions, run_handshake
     base = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix='bip_lag_'))
     rows = ['| graph | speed | lag (moving muscles, median) | RMSE pred vs meas | outside '
@@ -25,14 +27,19 @@ def graph_lag_rows(speeds=('fast', 'normal', 'slow'), duration_s: float = 14.0,
     for on in (False, True):
         for speed in speeds:
             d = base / f'{speed}_{"on" if on else "off"}'
+            paper = baseline and not on
+            rate = {'publish_rate_hz': 3.0} if paper else {}
+            ab = {'alpha': 0.5, 'beta': 0.1} if paper else {}
             opts = RunOptions(duration_s=duration_s, speed=speed,
                               bip_params={'feasible_trajectory': on},
-                              smoother_params={'compensate_lag': on})
+                              smoother_params={'compensate_lag': on, **ab}, **rate)
             with contextlib.redirect_stdout(io.StringIO()):
                 run_handshake(opts, d)
             s = json.loads((d / 'summary.json').read_text())
             lag = s.get('lag_moving_s', float('nan'))
-            rows.append(f'| {"on" if on else "off"} | {speed} | {lag * 1e3:.0f} ms | '
+            label = ('off (3 Hz, alpha/beta 0.5/0.1)' if paper else
+                     f'{"on" if on else "off"} ({opts.publish_rate_hz:g} Hz)')
+            rows.append(f'| {label} | {speed} | {lag * 1e3:.0f} ms | '
                         f'{s.get("lag_rmse_pa", float("nan")) / 1e3:.1f} kPa | '
                         f'{s.get("lag_outside", 0)} / {s.get("lag_samples", 0)} | '
                         f'{s.get("final_phase", float("nan")):.3f} |')
