@@ -98,7 +98,8 @@ def test_graph_with_sim_partner(tmp_path):
         print('\ninteraction 1:', {k: round(v, 3) if isinstance(v, float) else v
                                    for k, v in s.items()}, f'robot at rest: {at_rest:.0f} Pa')
         assert s['n_trajectories'] >= 5
-        assert 2.0 <= s['rate_trajectory_hz'] <= 4.0
+        rate = opts.publish_rate_hz                     # bip_node's default
+        assert 0.6 * rate <= s['rate_trajectory_hz'] <= 1.3 * rate
         assert s['prediction_rmse_pa'] < PREDICTION_RMSE_TOL_PA
         assert s['prediction_rmse_pa'] < PREDICTION_VS_REST * at_rest, (s['prediction_rmse_pa'],
                                                                          at_rest)
