@@ -29,6 +29,13 @@ pam_driver:
     overpressure_samples: 3
     device_timeout_s: 0.1           # ValveIO.set_command_timeout: the board goes safe by itself
     reference_resubscribe_s: 2.0    # active + reference stale this long + a publisher: resubscribe
+    # plant-model check of the measurements (docs/SAFETY.md): spoofed/frozen sensor, stuck valve
+    plant_check: auto               # auto: on for backends sim and internal | on | off
+    plant_check_file: ""            # sim_plant params file with the model ("": config/plant.yaml)
+    plant_check_margin_pa: 10000.0  # outside the model envelope by more (12.5 sigma): residual
+    plant_check_samples: 10         # consecutive residuals of one muscle that trip
+    plant_check_latency_s: 0.3      # DDS latency allowed on top of the dead time
+    plant_check_frozen_samples: 25  # a bit-identical noisy reading this often: frozen (0: off)
     sensor_min_pa: -50000.0         # measurements outside are invalid (dropped)
     sensor_max_pa: 1000000.0
     # input guards

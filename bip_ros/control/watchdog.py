@@ -166,10 +166,13 @@ class SafetySupervisor:
         """Tracking of the human's hand is (not) available; lost tracking ramps to safe."""
         self._tracking_ok = bool(ok)
 
-    def trigger_estop(self, reason: str = 'e-stop') -> None:
-        """Latch the e-stop (the first reason is kept)."""
+    def trigger_estop(self, reason: str = 'e-stop', vent: bool = False) -> None:
+        """Latch the e-stop (the first reason is kept); ``vent``: skip the ramp, as an
+        overpressure trip does (a distrusted sensor: the closed loop cannot ramp)."""
         if self._estop_reason is None:
             self._estop_reason = str(reason)
+        if vent:
+            self._vent = True
 
     def reset_estop(self, now: float) -> tuple[bool, str]:
         """Release the e-stop latch if every fault source is fresh at ``now``.

@@ -27,6 +27,13 @@ class DriverStatus:
             level, text = Diagnostics.ERROR, f'unconfigured: {self.transition_error}'
         return level, text, {'state': state, 'last_error': self.transition_error or 'none'}
 
+    def _loop_silent_s(self) -> float:
+        """Seconds the control loop has not ticked beyond 20 periods (0.0 when it ticks)."""
+        if self.loop is None or self.loop.stats.t_last is None:
+            return 0.0
+        silent = time.monotonic() - self.loop.stats.t_last
+        return silent if silent > 20.0 / self.p['rate_hz'] else 0.0
+
     def _diag_loop(self):
         if self.loop is None or not self.loop.running:
             return Diagnostics.STALE, f'not running ({self.lifecycle_state})', {

@@ -75,6 +75,21 @@ SPEC = NodeSpec('pam_driver', MUSCLE_PARAMS + (
       '$XDG_RUNTIME_DIR/bip_ros/operator_token, else /tmp/bip_ros-<uid>/operator_token); '
       'reset_estop and safety-parameter changes need a fresh one (bip-ros operator)',
       read_only=True),
+    P('plant_check', 'str', 'auto', 'check the measured pressures against the plant model of '
+      'plant_check_file (spoofed/frozen sensor, stuck valve, leak: e-stop, vent; docs/SAFETY.md); '
+      'auto: on for backends sim and internal, off for hardware', choices=('auto', 'on', 'off'),
+      read_only=True),
+    P('plant_check_file', 'str', '', "sim_plant params file holding the plant model ('': the "
+      'shipped config/plant.yaml)', read_only=True),
+    P('plant_check_margin_pa', 'float', 10000.0, 'a measurement this far outside the model '
+      'envelope is a residual (12.5 sigma of the sensor noise)', 'Pa', 0.0, 1e6, read_only=True),
+    P('plant_check_samples', 'int', 10, 'consecutive residuals of one muscle that trip', '', 1,
+      10000, read_only=True),
+    P('plant_check_latency_s', 'float', 0.3, 'command + measurement latency the model allows on '
+      'top of the dead time (sim: sim_plant max_age_s + sensor_max_age_s)', 's', 0.0, 5.0,
+      read_only=True),
+    P('plant_check_frozen_samples', 'int', 25, 'a noisy sensor repeating one value bit for bit '
+      'this many times is frozen (0: off)', '', 0, 100000, read_only=True),
     P('configure_timeout_s', 'float', 10.0, 'configure waits this long for a valid pressure '
       'measurement (sim: the first /pam/sensor from sim_plant)', 's', 0.1, 600.0,
       read_only=True),

@@ -23,7 +23,8 @@ measurement; activate starts the 500 Hz loop; deactivate ramps to safe and holds
 loop; cleanup / shutdown vent and close; an exception in any transition ends vented. The full
 contract (device watchdog, use_sim_time refusal, fault reporting, subscription recovery) is in
 docs/SAFETY.md, section "pam_driver in detail"; the device side is
-:mod:`bip_ros.ros.driver_device`, the ``/diagnostics`` statuses :mod:`bip_ros.ros.driver_status`.
+:mod:`bip_ros.ros.driver_device`, the plant-model check of the sensor and one publisher on
+``pam/sensor`` :mod:`bip_ros.ros.driver_plant`, the statuses :mod:`bip_ros.ros.driver_status`.
 """
 from __future__ import annotations
 
@@ -54,6 +55,7 @@ from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.driver_device import DriverDevice
+from bip_ros.ros.driver_plant import DriverPlant
 from bip_ros.ros.driver_status import DriverStatus
 from bip_ros.ros.inputs import DropLog, InputSet, joint_values
 from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, SENSOR_QOS, STREAM_QOS
@@ -68,7 +70,7 @@ SAFETY_PARAMS = ('kp', 'ki', 'kd', 'reference_timeout_s', 'state_timeout_s', 'ra
 COMMANDER_CHECK_PERIOD_S = 0.1
 
 
-class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
+class PamDriver(DriverDevice, DriverPlant, DriverStatus, LifecycleNode):
     """The pressure driver (module doc). ``valve_io``: a ValveIO used instead of the
     backend's own for the first configuration (tests); vented and closed like any other."""
 
@@ -111,6 +113,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
         self.diagnostics.add('safety', self._diag_safety)
         self.diagnostics.add('inputs', self._diag_inputs)
         self.diagnostics.add('device watchdog', self._diag_device)
+        self.diagnostics.add('sensor', self._diag_sensor)
         self.device_watchdog = 'not configured'
         self.resubscribed = 0
         self.reference_link = 'not active'
@@ -223,6 +226,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
         self.valve_io = self._open_valve_io()
         self._io_open = self.valve_io is not None
         self._arm_device_watchdog()
+        self._configure_sensor_trust()
         ros = self._ros
         ros['state_pub'] = self.create_publisher(JointState, 'pam/state', STREAM_QOS)
         if self.backend == 'sim' or p['publish_valve_command']:
@@ -376,6 +380,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
             self.supervisor.feed_reference(time.monotonic())
 
     def _check_sensor(self, msg: JointState) -> np.ndarray:
+        self._sensor_publishers_ok()
         vals = joint_values(msg.name, msg.position, self.muscles, 'pam/sensor',
                             lo=self.p['sensor_min_pa'], hi=self.p['sensor_max_pa'])
         self._sensor_stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
@@ -403,13 +408,6 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
                                 f'{silent:.1f} s: only the device watchdog acts')
         return response
 
-    def _loop_silent_s(self) -> float:
-        """Seconds the control loop has not ticked beyond 20 periods (0.0 when it ticks)."""
-        if self.loop is None or self.loop.stats.t_last is None:
-            return 0.0
-        silent = time.monotonic() - self.loop.stats.t_last
-        return silent if silent > 20.0 / self.p['rate_hz'] else 0.0
-
     def token_path(self):
         """The operator token file (``operator_token_path``, control/operator.py)."""
         return token_path(self.p['operator_token_path'])
@@ -430,7 +428,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
         return fault
 
     def _on_reset_estop(self, request, response):
-        fault = self._check_commander()
+        fault = self._check_commander() or self._check_sensor_commander()
         token_ok, why = check_token(self.token_path())
         if fault:
             ok, text = False, f'reset refused: {fault}'
@@ -442,6 +440,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
                 ok, text = self.supervisor.reset_estop(time.monotonic())
             if ok:
                 remove_token(self.token_path())     # one reset per token
+                self._trust_sensor_again()
                 if self.commander is not None:
                     self.commander.faults_seen, self.commander.first_fault = 0, None
         if ok:
@@ -472,7 +471,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
                 self.pid.reset(command=self.limiter.output)
                 self._initialised = True
             target, state = self.supervisor.target(self._ref, now)
-            fresh = not self.supervisor.measured.stale(now)
+            fresh = not self.supervisor.measured.stale(now) and self.sensor_distrusted is None
             meas_new, self._meas_new = self._meas_new, False
             if fresh:
                 cmd = self.pid.step(target, meas, dt)
@@ -480,6 +479,7 @@ class PamDriver(DriverDevice, DriverStatus, LifecycleNode):
                 cmd = target            # measurements stale: feed-forward to the safe ramp
                 self.pid.reset(command=target)
         cmd = clamp_valve(cmd, self.valve_lo, self.valve_hi)
+        self._check_plant(cmd, meas, dt, meas_new)
         if self._closed:
             return
         if self.valve_io is not None:
