@@ -13,6 +13,12 @@ Before the first command the valves hold the initial pressure. Invalid commands 
 lengths, NaN/inf, out of [0, supply]) are dropped, counted, and do not feed the watchdog.
 ``use_sim_time`` is refused (the plant steps on the monotonic clock).
 
+One commander: a second publisher on ``/pam/valve_command``
+(:class:`bip_ros.ros.commander.SingleCommander`, checked every 0.1 s and at most every 20 ms on
+a command) **vents the valves to rest** while it lasts, drops every command meanwhile and is
+reported as ERROR in ``/diagnostics`` naming both publishers (WARN "seen before" afterwards).
+The driver's plant check then latches the driver's e-stop if it was not at rest.
+
 The plant dynamics are parameters of this node too (``bip_ros.params.nodes.sim_plant``;
 shipped in ``config/plant.yaml``, with their sources), so ``-p dead_time_s:=0.02`` works;
 ``config/sim_plant.yaml`` holds the node's own settings.
@@ -29,9 +35,10 @@ from sensor_msgs.msg import JointState
 from bip_ros.params import ConfigError
 from bip_ros.params.nodes.sim_plant import SPEC
 from bip_ros.control.loop import DeadlineLoop
-from bip_ros.control.validation import StampChecker
+from bip_ros.control.validation import StampChecker, ValidationError
 from bip_ros.control.valve_io import CommandTimeout
 from bip_ros.ros.clock_guard import refuse_time_source
+from bip_ros.ros.commander import SingleCommander
 from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics
@@ -70,8 +77,12 @@ class SimPlant(Node):
             JointState, 'pam/valve_command', COMMAND_QOS, validate=self._check_command,
             deliver=self._take_command, max_rate_hz=max_rate, burst=50,
             flood_text='above command_max_rate_hz')
+        self.commander = SingleCommander(self, self.command_input.subscription.topic_name)
+        self._commander_t = 0.0
+        self.create_timer(0.1, self._check_commander)
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('plant', self._diag)
+        self.diagnostics.add('commander', self._diag_commander)
         self.diagnostics.add_inputs(self.inputs)
         self._closed = False
         self.loop = DeadlineLoop(1.0 / p['rate_hz'], self._tick, name='sim_plant-500Hz',
@@ -91,7 +102,30 @@ class SimPlant(Node):
         """Valid valve commands taken so far."""
         return self.command_input.accepted
 
+    def _check_commander(self) -> str | None:
+        """More than one publisher on pam/valve_command: vent while it lasts (the fault)."""
+        was = self.commander.fault
+        self._commander_t = time.monotonic()
+        fault = self.commander.check()
+        if fault and not was:
+            self.get_logger().error(f'valves vented to rest: {fault}')
+        return fault
+
+    def _diag_commander(self):
+        c = self.commander
+        if c.fault:
+            return Diagnostics.ERROR, f'vented: {c.fault}', c.status()
+        if c.faults_seen:
+            return Diagnostics.WARN, f'one publisher now; seen before: {c.first_fault}', \
+                c.status()
+        return Diagnostics.OK, f'{len(c.publishers)} publisher(s) on {c.topic}', c.status()
+
     def _check_command(self, msg: JointState) -> np.ndarray:
+        fault = self.commander.fault
+        if time.monotonic() - self._commander_t >= 0.02:
+            fault = self._check_commander()
+        if fault:
+            raise ValidationError('commander', fault)
         vals = joint_values(msg.name, msg.position, self.muscles, 'pam/valve_command', lo=0.0,
                             hi=self.params_.supply_pressure_pa)
         self._stamps.check(stamp_to_sec(msg.header.stamp), now_sec(self))
@@ -103,7 +137,7 @@ class SimPlant(Node):
 
     def _tick(self, now: float, dt: float) -> None:
         with self._lock:
-            cmd = self.watchdog.command(now)
+            cmd = self.muscles.rest_pa if self.commander.fault else self.watchdog.command(now)
             if self.watchdog.age(now) > self.command_timeout_s:
                 self.stale_ticks += 1
             vents = self.watchdog.timeouts
