@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from bip_ros.control.limits import valve_bounds
 from bip_ros.params import ConfigError, load_node
 
 __all__ = ['PidGains', 'PidController']
@@ -85,6 +86,19 @@ class PidController:
     def from_gains(cls, gains: PidGains, n: int) -> 'PidController':
         return cls(gains.kp, gains.ki, gains.kd, gains.out_min, gains.out_max, gains.i_limit,
                    kff=gains.kff, n=n)
+
+    @classmethod
+    def for_muscles(cls, gains: PidGains, max_pa) -> 'PidController':
+        """The PAM driver's PID (the one home of the rule, used by pam_driver and the
+        in-process simulator): one loop per entry of ``max_pa``, its output bounded by
+        :func:`bip_ros.control.limits.valve_bounds` (no valve command above a muscle's limit,
+        no integral windup against it). ``valve_lo`` / ``valve_hi`` are those bounds, for
+        ``clamp_valve`` on the command actually sent."""
+        lo, hi = valve_bounds(gains.out_min, gains.out_max, max_pa)
+        pid = cls(gains.kp, gains.ki, gains.kd, gains.out_min, hi, gains.i_limit,
+                  kff=gains.kff, n=hi.size)
+        pid.valve_lo, pid.valve_hi = lo, hi
+        return pid
 
     def reset(self, command: np.ndarray | float | None = None) -> None:
         """Clear the integral and derivative memory; optionally preset the held command.

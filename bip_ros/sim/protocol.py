@@ -2,7 +2,8 @@
 
 Every interaction goes through ``run_interactions``: a robot policy is asked for pressure
 references at 10 Hz from the hand samples seen so far, the references are held and tracked
-by the per-muscle PID + plant at 500 Hz, the partner is sampled at 30 Hz while seeing the
+by the per-muscle PID + plant at 500 Hz (the driver's PID and valve clamp,
+``PidController.for_muscles``), the partner is sampled at 30 Hz while seeing the
 robot hand. Training and the static tests use an ``OpenLoopPolicy``; a BIP closed loop plugs
 in as any callable ``policy(t, hand_t, hand) -> (n_muscles,) Pa``.
 
@@ -19,6 +20,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from bip_ros.params import MuscleSet
+from bip_ros.control.limits import clamp_valve
 from bip_ros.control.pid import PidController, PidGains
 from bip_ros.io.recording import Recording
 from bip_ros.sim.partner import (SPEEDS, Partner, PartnerConfig, PartnerParams, lead_goal,
@@ -88,7 +90,7 @@ def run_interactions(partners: Sequence[Partner], policies: Sequence[RobotPolicy
     state_every = max(1, int(round(rate / state_rate_hz)))
     rest = np.tile(sim.muscles.rest_pa, b)
     plant = PamPlant(sim.plant, n=b * n, p0=rest, seed=seed)
-    pid = PidController.from_gains(sim.gains, b * n)
+    pid = PidController.for_muscles(sim.gains, np.tile(sim.muscles.max_pa, b))  # the driver's
     pid.reset(rest)
     meas = plant.measure()
     ref = rest.copy()
@@ -126,7 +128,7 @@ def run_interactions(partners: Sequence[Partner], policies: Sequence[RobotPolicy
         if i % state_every == 0:
             st_t.append(t)
             states.append(meas)
-        meas = plant.step(pid.step(ref, meas, dt), dt)
+        meas = plant.step(clamp_valve(pid.step(ref, meas, dt), pid.valve_lo, pid.valve_hi), dt)
     names = list(sim.muscles.names)
     ref_arr = np.asarray(refs).reshape(len(ref_t), b, n)
     st_arr = np.asarray(states).reshape(len(st_t), b, n)

@@ -40,10 +40,10 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from bip_ros.control.limits import PressureLimiter, clamp_valve, valve_bounds
+from bip_ros.control.limits import PressureLimiter, clamp_valve
 from bip_ros.control.operator import check_token, remove_token, token_path
 from bip_ros.control.loop import DeadlineLoop
-from bip_ros.control.pid import PidController
+from bip_ros.control.pid import PidController, PidGains
 from bip_ros.control.validation import StampChecker, ValidationError
 from bip_ros.control.valve_io import ValveIO, ValveIOError
 from bip_ros.control.watchdog import SafetySupervisor
@@ -216,9 +216,8 @@ class PamDriver(DriverDevice, DriverPlant, DriverStatus, LifecycleNode):
                 self.limiter, p['reference_timeout_s'], p['state_timeout_s'], p['ramp_time_s'],
                 p['recover_hold_s'], overpressure_pa=m.max_pa + p['overpressure_margin_pa'],
                 overpressure_samples=int(p['overpressure_samples']))
-            self.valve_lo, self.valve_hi = valve_bounds(p['out_min'], p['out_max'], m.max_pa)
-            self.pid = PidController(p['kp'], p['ki'], p['kd'], p['out_min'], self.valve_hi,
-                                     p['i_limit'], kff=p['kff'], n=m.n)
+            self.pid = PidController.for_muscles(PidGains.from_params(p), m.max_pa)
+            self.valve_lo, self.valve_hi = self.pid.valve_lo, self.pid.valve_hi
         except ValueError as exc:
             raise StartupError(f'pam_driver: {exc}') from None
         with self._lock:
