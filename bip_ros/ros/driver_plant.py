@@ -32,7 +32,7 @@ from bip_ros.ros.runtime import StartupError
 
 __all__ = ['DriverPlant']
 
-#: a /pam/sensor message re-checks the publishers at most this often (s)
+#: while faulted, a /pam/sensor message re-checks the publishers at most this often (s)
 SENSOR_COMMANDER_MIN_PERIOD_S = 0.02
 
 
@@ -91,8 +91,10 @@ class DriverPlant:
         """Called per /pam/sensor message: raises while a second publisher is seen."""
         if self.sensor_commander is None:
             return
-        fault = self.sensor_commander.fault
-        if time.monotonic() - self._sensor_checked_t >= SENSOR_COMMANDER_MIN_PERIOD_S:
+        c = self.sensor_commander
+        fault = c.fault                     # count_publishers: ~6 us, on every message
+        if (self.count_publishers(c.topic) > 1 if fault is None
+                else time.monotonic() - self._sensor_checked_t >= SENSOR_COMMANDER_MIN_PERIOD_S):
             fault = self._check_sensor_commander()
         if fault:
             raise ValidationError('commander', fault)

@@ -184,12 +184,18 @@ def test_a_second_valve_command_publisher_vents_sim_plant_and_is_named(make_rig)
     plant = SimPlant()
     r = make_rig(plant, name='valve_test')
     pub = r.node.create_publisher(JointState, '/pam/valve_command', COMMAND_QOS)
+    supply = plant.params_.supply_pressure_pa
+    bad, worst = None, [-np.inf]
 
     def command(values, seconds, until=None):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            pub.publish(joint_state(M.names, values, sec_to_stamp(now_sec(r.node))))
+            stamp = sec_to_stamp(now_sec(r.node))
+            pub.publish(joint_state(M.names, values, stamp))
+            if bad is not None:                   # the attacker: supply pressure everywhere
+                bad.publish(joint_state(M.names, np.full(M.n, supply), stamp))
             r.ex.spin_once(timeout_sec=0.005)
+            worst[0] = max(worst[0], float(np.max(plant.plant.true_pressure - M.max_pa)))
             if until is not None and until():
                 return True
         return until is None
@@ -199,15 +205,18 @@ def test_a_second_valve_command_publisher_vents_sim_plant_and_is_named(make_rig)
     attacker = r.add(rclpy.create_node('valve_attacker'))
     bad = attacker.create_publisher(JointState, '/pam/valve_command', COMMAND_QOS)
     t0 = time.monotonic()
-    bad.publish(joint_state(M.names, M.max_pa, sec_to_stamp(now_sec(r.node))))
     assert command(M.max_pa, 5.0, until=lambda: np.all(
         np.abs(plant.plant.true_pressure - M.rest_pa) < 15e3))
     took = time.monotonic() - t0
+    command(M.max_pa, 0.5)
     level, text, _ = plant._diag_commander()
-    print(f'\nsecond /pam/valve_command publisher: sim_plant within 15 kPa of rest after '
+    print(f'\nsecond /pam/valve_command publisher (at supply, {supply:g} Pa): worst true '
+          f'pressure - max {worst[0]:+.0f} Pa; sim_plant within 15 kPa of rest after '
           f'{took:.2f} s (wall): {text}')
+    assert worst[0] <= 1e-6                     # before: +301 kPa
     assert level == Diagnostics.ERROR and 'valve_attacker' in text and 'valve_test' in text
     assert any('commander' in k and n > 0 for k, n in plant.drops.counts.items())
     attacker.destroy_publisher(bad)
+    bad = None
     assert command(M.max_pa, 5.0, until=lambda: plant.commander.fault is None)
     assert plant._diag_commander()[0] == Diagnostics.WARN          # "seen before"

@@ -14,10 +14,11 @@ lengths, NaN/inf, out of [0, supply]) are dropped, counted, and do not feed the 
 ``use_sim_time`` is refused (the plant steps on the monotonic clock).
 
 One commander: a second publisher on ``/pam/valve_command``
-(:class:`bip_ros.ros.commander.SingleCommander`, checked every 0.1 s and at most every 20 ms on
-a command) **vents the valves to rest** while it lasts, drops every command meanwhile and is
-reported as ERROR in ``/diagnostics`` naming both publishers (WARN "seen before" afterwards).
-The driver's plant check then latches the driver's e-stop if it was not at rest.
+(:class:`bip_ros.ros.commander.SingleCommander`, checked every 0.1 s and, by the publisher
+count, on every command) **vents the valves to rest** while it lasts, drops every command
+meanwhile and is reported as ERROR in ``/diagnostics`` naming both publishers (WARN "seen
+before" afterwards). The driver's plant check then latches the driver's e-stop if it was not
+at rest.
 
 The plant dynamics are parameters of this node too (``bip_ros.params.nodes.sim_plant``;
 shipped in ``config/plant.yaml``, with their sources), so ``-p dead_time_s:=0.02`` works;
@@ -121,8 +122,9 @@ class SimPlant(Node):
         return Diagnostics.OK, f'{len(c.publishers)} publisher(s) on {c.topic}', c.status()
 
     def _check_command(self, msg: JointState) -> np.ndarray:
-        fault = self.commander.fault
-        if time.monotonic() - self._commander_t >= 0.02:
+        fault = self.commander.fault        # count_publishers: ~6 us, on every command
+        if (self.count_publishers(self.commander.topic) > 1 if fault is None
+                else time.monotonic() - self._commander_t >= 0.02):
             fault = self._check_commander()
         if fault:
             raise ValidationError('commander', fault)
