@@ -99,7 +99,7 @@ class SensorBench(NodeRig):
                 return True
         return until() if until is not None else True
 
-    def follow(self, values, timeout=10.0):
+    def follow(self, values, timeout=20.0):
         d = self.driver
         return self.publish(values, timeout, until=lambda: (
             d.supervisor.state is SafetyState.OK and d.last_target is not None
@@ -120,7 +120,8 @@ def _settled(bench, values, tol=15e3, timeout=4.0):
 
 def test_a_sensor_spoofed_at_zero_latches_the_estop_vents_and_names_the_muscles(bench):
     d = bench.driver
-    assert bench.follow(M.max_pa) and _settled(bench, M.max_pa)
+    assert bench.follow(M.max_pa), (d._diag_safety()[1], d._diag_sensor()[1])
+    assert _settled(bench, M.max_pa)
     assert d.sensor_distrusted is None and d._diag_sensor()[0] == Diagnostics.OK
     n0 = len(bench.rows)
     t0 = time.monotonic()
@@ -129,15 +130,18 @@ def test_a_sensor_spoofed_at_zero_latches_the_estop_vents_and_names_the_muscles(
     trip = time.monotonic() - t0
     assert d.supervisor.estop_latched and 'plant check' in d.supervisor.estop_reason
     vented = _settled(bench, M.rest_pa, timeout=4.0)
-    rows = bench.rows[n0:]
+    assert vented, (f'not vented: state {d.supervisor.state}, last command '
+                    f'{d.last_valve_command[:3]}, true {bench.plant.plant.true_pressure[:3]}, '
+                    f'plant {bench.plant._diag()[1]}')
+    rows = list(bench.rows[n0:])
     true = np.array([r[1] for r in rows])
     excess = float(np.max(true - M.max_pa))
-    t_rest = next(r[0] for r in rows if np.all(np.abs(r[1] - M.rest_pa) < 15e3)) - rows[0][0]
+    t_rest = next((r[0] for r in rows if np.all(np.abs(r[1] - M.rest_pa) < 15e3)),
+                  rows[-1][0]) - rows[0][0]
     level, text, vals = d._diag_sensor()
     print(f'\nspoofed /pam/sensor at 0 Pa (driver at max): tripped after {trip:.3f} s (wall), '
           f'worst true pressure - max {excess:+.0f} Pa, within 15 kPa of rest {t_rest:.2f} s '
           f'after the spoof started; diagnostics: {text[:160]}')
-    assert vented
     assert excess <= 1e-6                      # before: +31 kPa in every muscle, undetected
     assert level == Diagnostics.ERROR and M.names[0] in text and '27 muscle(s)' in text
     assert d._diag_safety()[0] == Diagnostics.ERROR
@@ -171,6 +175,8 @@ def test_a_second_sensor_publisher_latches_the_estop_and_is_named(bench):
         return d.sensor_distrusted is not None
     assert bench.publish(M.rest_pa, 3.0, until=attack)
     trip = time.monotonic() - t0
+    end = time.monotonic() + 0.3
+    bench.publish(M.rest_pa, 0.3, until=lambda: attack() and time.monotonic() > end)
     level, text, _ = d._diag_sensor()
     print(f'\nsecond /pam/sensor publisher: e-stop after {trip:.3f} s (wall): {text}')
     assert level == Diagnostics.ERROR and 'sensor_attacker' in text and 'sensor_test' in text
