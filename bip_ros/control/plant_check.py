@@ -21,7 +21,10 @@ runs the model twice per muscle as an **envelope**:
 - A sensor that repeats a value bit for bit ``frozen_samples`` times in a row while the model's
   sensor has noise is frozen (a real reading with Gaussian noise never repeats); 0 disables it.
 - A gap in the driver's own ticks longer than ``gap_s`` (the driver stalled: the device watchdog
-  may have vented) widens the envelope to include the safe pressure instead of tripping.
+  may have vented) widens the envelope to include the safe pressure instead of tripping. A
+  tick longer than ``step_cap_s`` lets each bound advance by anything from the cap to the
+  tick (sim_plant and the internal plant advance at most 0.05 s per step: after a stall the
+  plant is behind real time).
 
 ROS-free; the driver feeds it from its 500 Hz tick (``bip_ros.ros.driver_plant``).
 """
@@ -84,7 +87,8 @@ class PlantCheck:
 
     def __init__(self, model: PlantModel, n: int, period_s: float, safe_pa,
                  margin_pa: float = 10000.0, samples: int = 10, latency_s: float = 0.3,
-                 frozen_samples: int = 25, gap_s: float = 0.1, names=None) -> None:
+                 frozen_samples: int = 25, gap_s: float = 0.1, names=None,
+                 step_cap_s: float = 0.05) -> None:
         if not (period_s > 0 and margin_pa >= 0 and latency_s >= 0 and gap_s > 0):
             raise ValueError('plant check: period_s, gap_s > 0 and margin_pa, latency_s >= 0')
         if int(samples) < 1 or int(frozen_samples) < 0:
@@ -93,15 +97,20 @@ class PlantCheck:
         self.margin_pa, self.samples = float(margin_pa), int(samples)
         self.frozen_samples = int(frozen_samples) if model.sensor_noise_std_pa > 0 else 0
         self.gap_s = float(gap_s)
+        self.step_cap_s = float(step_cap_s)
         self.safe_pa = np.broadcast_to(np.asarray(safe_pa, dtype=float), (self.n,)).copy()
         self.names = list(names) if names is not None else [str(i) for i in range(self.n)]
-        # the plant may apply a command up to two ticks early (its step order, clock skew)
-        self._k_min = max(0, int(model.dead_time_s / self.period_s) - 2)
-        self._k_max = int(round((model.dead_time_s + latency_s) / self.period_s))
+        # the window in seconds (ticks are irregular: late ticks come in bursts); a plant
+        # stepping by dt applies, over the step, a command up to dt (and its step order and
+        # clock skew: two periods) younger than its dead time
+        self._dead = model.dead_time_s
+        self._d_max = model.dead_time_s + float(latency_s)
+        size = int(2 * self._d_max / self.period_s) + 8   # one entry per half period at most
         self._tp = np.asarray(model.tau_pressure_pa, dtype=float)
         self._ts = np.asarray(model.tau_s, dtype=float)
-        self._hist_lo = np.zeros((self._k_max + 1, self.n))
-        self._hist_hi = np.zeros((self._k_max + 1, self.n))
+        self._hist_lo = np.zeros((size, self.n))
+        self._hist_hi = np.zeros((size, self.n))
+        self._hist_t = np.full(size, -np.inf)
         self.initialised = False
         self.worst_excess_pa = 0.0      # largest distance outside the envelope seen (Pa)
         self.residual_samples = 0       # measurements outside envelope + margin (all muscles)
@@ -113,7 +122,9 @@ class PlantCheck:
         p = np.clip(np.asarray(measured, dtype=float), 0.0, self.model.supply_pressure_pa)
         self._hist_lo[:] = p
         self._hist_hi[:] = p
+        self._hist_t[:] = -np.inf      # settled: p since forever
         self._head = 0
+        self._t = 0.0
         self.lower = p - self.model.hysteresis_pa
         self.upper = p + self.model.hysteresis_pa
         self._count = np.zeros(self.n, dtype=int)
@@ -131,11 +142,32 @@ class PlantCheck:
         np.clip(dp, -m.max_exhaust_rate_pa_per_s * dt, m.max_fill_rate_pa_per_s * dt, out=dp)
         return np.clip(p + dp, 0.0, m.supply_pressure_pa)
 
-    def _window(self) -> tuple[np.ndarray, np.ndarray]:
-        """Smallest / largest command the plant may be applying now."""
-        size = self._hist_lo.shape[0]
-        idx = (self._head - np.arange(self._k_min, self._k_max + 1)) % size
-        return self._hist_lo[idx].min(axis=0), self._hist_hi[idx].max(axis=0)
+    def _window(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Smallest / largest command the plant may be applying over the next ``dt``."""
+        age = self._t - self._hist_t    # at the start of the step the plant just made
+        d_min = max(0.0, self._dead - max(dt, 2 * self.period_s))
+        sel = (age >= d_min) & (age <= self._d_max)
+        older = np.flatnonzero(age > self._d_max)   # the entry in force at the window start
+        if older.size:
+            sel[older[np.argmin(age[older])]] = True
+        if not sel.any():                           # all newer than d_min: the oldest one
+            sel[np.argmax(age)] = True
+        return self._hist_lo[sel].min(axis=0), self._hist_hi[sel].max(axis=0)
+
+    def _push(self, cmd: np.ndarray) -> None:
+        """Record this tick's command at model time ``_t``; ticks closer than half a period
+        share one entry (its min and max), so the ring spans the window whatever the ticks."""
+        h = self._head
+        ok = np.isfinite(cmd)
+        if self._t - self._hist_t[h] < 0.5 * self.period_s:
+            self._hist_lo[h] = np.where(ok, np.minimum(self._hist_lo[h], cmd), self._hist_lo[h])
+            self._hist_hi[h] = np.where(ok, np.maximum(self._hist_hi[h], cmd), self._hist_hi[h])
+            return
+        nxt = (h + 1) % self._hist_t.size
+        self._hist_lo[nxt] = np.where(ok, cmd, self._hist_lo[h])
+        self._hist_hi[nxt] = np.where(ok, cmd, self._hist_hi[h])
+        self._hist_t[nxt] = self._t
+        self._head = nxt
 
     def _widen_to_safe(self) -> None:
         """The driver stalled: the plant held its command or vented to ``safe_pa``."""
@@ -156,13 +188,14 @@ class PlantCheck:
         if dt > self.gap_s:
             self._widen_to_safe()
         h = self.model.hysteresis_pa
-        u_lo, u_hi = self._window()
-        self.lower = self._lag(self.lower, u_lo - h, dt)
-        self.upper = self._lag(self.upper, u_hi + h, dt)
-        prev = self._head
-        self._head = (self._head + 1) % self._hist_lo.shape[0]
-        self._hist_lo[self._head] = np.where(np.isfinite(cmd), cmd, self._hist_lo[prev])
-        self._hist_hi[self._head] = np.where(np.isfinite(cmd), cmd, self._hist_hi[prev])
+        u_lo, u_hi = self._window(dt)   # the commands sent before this tick drove the plant
+        lower, upper = self._lag(self.lower, u_lo - h, dt), self._lag(self.upper, u_hi + h, dt)
+        if dt > self.step_cap_s:    # a plant caps its steps: it advanced by cap .. dt
+            lower = np.minimum(lower, self._lag(self.lower, u_lo - h, self.step_cap_s))
+            upper = np.maximum(upper, self._lag(self.upper, u_hi + h, self.step_cap_s))
+        self.lower, self.upper = lower, upper
+        self._t += dt
+        self._push(cmd)                 # this tick's command, sent now
         if new and self.fault is None:
             self._check(np.asarray(measured, dtype=float))
         return self.fault

@@ -36,6 +36,8 @@ class Rig(NodeRig):
     def __init__(self, backend='internal', **params):
         overrides = [Parameter('backend', value=backend), Parameter('recover_hold_s', value=0.2),
                      Parameter('ramp_time_s', value=0.5)]
+        if backend == 'sim':    # the test's /pam/sensor is a constant: a frozen sensor, which
+            params.setdefault('plant_check', 'off')  # the plant check would rightly trip on
         overrides += [Parameter(k, value=v) for k, v in params.items()]
         self.driver = PamDriver(parameter_overrides=overrides)
         super().__init__(name='pam_driver_test')

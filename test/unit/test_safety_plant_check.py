@@ -19,11 +19,15 @@ DT = 0.002
 
 
 def loop(seconds=5.0, delay_ticks=0, jitter=0, spoof=None, stuck=None, frozen_at=None,
-         stall=None, seed=0, check=None):
+         stall=None, lost=None, seed=0, check=None, ticks=None):
     """PID + PamPlant (shipped parameters) + PlantCheck on a handshake-like reference (rest ->
     max over 1 s, back to rest over 0.3 s). ``spoof(t, true_meas) -> meas or None``; ``stuck``:
     (t0, muscle, Pa) the valve of that muscle establishes Pa from t0; ``stall``: (t0, s) the
-    driver does not tick for s seconds (the plant vents to rest as a device watchdog would).
+    driver does not tick for s seconds (the plant vents to rest as a device watchdog would);
+    ``lost``: [(t0, s), ...] the driver does not tick for s seconds and the plant advances only
+    0.05 s on its last command meanwhile (the internal backend's step cap on a loaded machine).
+    ``ticks``: a repeating pattern of tick lengths (s) instead of DT (late ticks and their
+    catch-up burst); the plant then steps by the same lengths, as the internal backend does.
     Returns (trip time or None, check, worst true pressure - max)."""
     rng = np.random.default_rng(seed)
     plant = PamPlant(PlantParams.load(), n=M.n, p0=M.rest_pa, seed=seed)
@@ -33,29 +37,38 @@ def loop(seconds=5.0, delay_ticks=0, jitter=0, spoof=None, stuck=None, frozen_at
     pid.reset(M.rest_pa)
     chk = check or PlantCheck(MODEL, M.n, DT, M.rest_pa, names=M.names)
     meas = plant.measure()
-    sent, worst, last = [], -np.inf, None
-    for i in range(int(seconds / DT)):
-        t = i * DT
+    sent, worst, applied = [M.rest_pa.copy()], -np.inf, M.rest_pa.copy()
+    last = plant_last = 0.0         # the driver's last tick; the plant's time
+    pattern = tuple(ticks or (DT,))
+    for i in range(1, int(seconds / (sum(pattern) / len(pattern)))):
+        t = sum(pattern) * (i // len(pattern)) + sum(pattern[:i % len(pattern)])
+        if stall is not None and stall[0] <= t < stall[0] + stall[1]:
+            plant.step(M.rest_pa, t - plant_last)       # driver silent: the device vents
+            plant_last = t
+            continue
+        stalled = [t0 for t0, s in (lost or ()) if t0 <= t < t0 + s]
+        if stalled:                                     # one capped plant step, then nothing
+            if t - stalled[0] < pattern[0] / 2:
+                plant.step(applied, 0.05)
+            plant_last = t
+            continue
+        dt = t - last                                   # as the driver's tick: read the plant
+        meas = plant.step(applied, t - plant_last)      # advanced over the elapsed time with
+        last = plant_last = t                           # the command written last tick
+        worst = max(worst, float(np.max(plant.true_pressure - M.max_pa)))
+        if spoof is not None:
+            fake = spoof(t, meas)
+            meas = meas if fake is None else fake
         up, down = np.clip((t - 1.0) / 1.0, 0, 1), np.clip((t - 3.5) / 0.3, 0, 1)
         ref = M.rest_pa + (up - down) * (M.max_pa - M.rest_pa)
-        if stall is not None and stall[0] <= t < stall[0] + stall[1]:
-            meas = plant.step(M.rest_pa, DT)           # driver silent: device vents
-            continue
-        cmd = clamp_valve(pid.step(ref, meas, DT), lo, hi)
+        cmd = clamp_valve(pid.step(ref, meas, dt), lo, hi)
+        if chk.step(cmd, meas, dt, True):
+            return t, chk, worst
         sent.append(cmd)
         d = delay_ticks + (int(rng.integers(0, jitter + 1)) if jitter else 0)
         applied = sent[max(0, len(sent) - 1 - d)].copy()
         if stuck is not None and t >= stuck[0]:
             applied[stuck[1]] = stuck[2]
-        meas = plant.step(applied, DT)
-        worst = max(worst, float(np.max(plant.true_pressure - M.max_pa)))
-        if spoof is not None:
-            fake = spoof(t, meas)
-            meas = meas if fake is None else fake
-        dt = DT if last is None else t - last
-        last = t
-        if chk.step(cmd, meas, dt if dt > 0 else DT, True):
-            return t, chk, worst
     return None, chk, worst
 
 
@@ -67,6 +80,16 @@ def test_the_real_plant_with_any_allowed_delay_does_not_trip(delay_ticks, jitter
     assert t is None, chk.fault
     assert chk.worst_excess_pa < 0.5 * chk.margin_pa     # headroom: noise only (~4 sigma)
     assert chk.worst_excess_pa > 0.0                     # the noise does leave the envelope
+
+
+@pytest.mark.parametrize('ticks', [(0.018,) + (0.0002,) * 9, (0.03, 0.0005, 0.0005),
+                                   (0.001, 0.003)])
+def test_irregular_ticks_do_not_trip(ticks):
+    """A loaded machine: late ticks followed by catch-up bursts (the window is in seconds)."""
+    t, chk, _ = loop(ticks=ticks)
+    assert t is None, chk.fault
+    spoofed = loop(ticks=ticks, spoof=lambda t, m: np.zeros(M.n) if t >= 2.0 else None)
+    assert spoofed[0] is not None and spoofed[0] - 2.0 < 0.3
 
 
 def test_a_sensor_spoofed_at_zero_trips_within_the_persistence_count_naming_every_muscle():
@@ -122,6 +145,13 @@ def test_a_replayed_recording_trips_once_the_commands_move():
 
 def test_a_driver_stall_during_which_the_device_vents_does_not_trip():
     t, chk, _ = loop(stall=(2.5, 0.5))     # pressurised; the device vents; the driver resumes
+    assert t is None, chk.fault
+
+
+@pytest.mark.parametrize('t0', [1.1, 3.5])                # rising, falling
+def test_stalls_that_the_plant_step_cap_turns_into_lost_time_do_not_trip(t0):
+    stalls = [(t0 + 0.15 * i, 0.09) for i in range(6)]    # below gap_s: no widening
+    t, chk, _ = loop(lost=stalls)
     assert t is None, chk.fault
 
 
