@@ -26,16 +26,19 @@ from .recover import recover_with_mcap
 from .schema import (HAND_DOF_NAMES, HAND_TOPIC, JOINT_STATE, POINT_STAMPED, REFERENCE_TOPIC,
                      START_TIME_KEY, STATE_TOPIC, SUPPORTED_TYPES, Stream, typestore)
 
-__all__ = ['read_recording', 'read_streams', 'load_demonstration', 'find_bags']
+__all__ = ['read_recording', 'read_streams', 'read_raw', 'decode_topic', 'load_demonstration', 'find_bags']
 
 
-def _read_with_rosbags(bag: Path, topics: Sequence[str]) -> RawBag:
-    """``topics``' raw messages of an intact bag (raises whatever rosbags raises otherwise)."""
+def _read_with_rosbags(bag: Path, topics: Sequence[str] | None) -> RawBag:
+    """``topics``' (None: every topic's) raw messages of an intact bag (raises whatever rosbags
+    raises otherwise)."""
     from rosbags.rosbag2 import Reader
 
-    messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in topics}
+    messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in topics or ()}
     types: dict[str, str] = {}
     with Reader(bag) as reader:
+        if topics is None:
+            messages = {c.topic: [] for c in reader.connections}
         conns = [c for c in reader.connections if c.topic in messages]
         for conn in conns:
             if types.setdefault(conn.topic, conn.msgtype) != conn.msgtype:
@@ -47,8 +50,9 @@ def _read_with_rosbags(bag: Path, topics: Sequence[str]) -> RawBag:
     return RawBag(messages, types, custom_data(read_metadata_yaml(bag)), False, str(bag))
 
 
-def _read_raw(bag_dir, topics: Sequence[str]) -> RawBag:
-    """``topics``' raw messages: through rosbags, else recovered (with a warning) via mcap."""
+def _read_raw(bag_dir, topics: Sequence[str] | None) -> RawBag:
+    """``topics``' (None: every topic's) raw messages: through rosbags, else recovered (with a
+    warning) via mcap."""
     bag = Path(bag_dir)
     if not bag.exists():
         raise BagError(f'{bag}: no such bag')
@@ -69,6 +73,16 @@ def _read_raw(bag_dir, topics: Sequence[str]) -> RawBag:
     warnings.warn(f'{bag}: damaged bag read up to its last complete chunk ({reason})',
                   BagRecoveryWarning, stacklevel=3)
     return raw
+
+
+def read_raw(bag_dir, topics: Sequence[str] | None = None) -> RawBag:
+    """The raw (undecoded) messages of ``topics`` (None: every topic) of a bag; a damaged bag is
+    recovered up to its last complete chunk with a :class:`BagRecoveryWarning`.
+
+    Raises:
+        BagError: missing, not a directory, or unreadable.
+    """
+    return _read_raw(bag_dir, None if topics is None else list(topics))
 
 
 def _decode(raw: RawBag, topic: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -125,6 +139,16 @@ def _decode(raw: RawBag, topic: str) -> tuple[np.ndarray, np.ndarray, list[str]]
         stamps = logs  # unstamped headers: fall back to the log time
     values = np.vstack(rows) if rows else np.zeros((0, len(names or [])))
     return stamps, values, list(names or [])
+
+
+def decode_topic(raw: RawBag, topic: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """One topic of a :class:`RawBag` (PointStamped, PoseStamped position or JointState
+    position) as ``(header stamps ns (N,), values (N, d), names)``.
+
+    Raises:
+        BagError: the topic is missing, empty, of another type, or undecodable.
+    """
+    return _decode(raw, topic)
 
 
 def _origin_ns(raw: RawBag, stamps: Iterable[np.ndarray]) -> int:

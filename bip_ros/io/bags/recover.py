@@ -27,15 +27,16 @@ def mcap_files(bag: Path) -> list[Path]:
     return sorted((p for p in bag.glob('*.mcap') if p.is_file()), key=natural_key)
 
 
-def recover_with_mcap(bag: Path, topics: Sequence[str]) -> RawBag:
-    """Read records in file order until the first incomplete or invalid one."""
+def recover_with_mcap(bag: Path, topics: Sequence[str] | None) -> RawBag:
+    """Read records in file order until the first incomplete or invalid one (``topics`` None:
+    every topic)."""
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     files = mcap_files(bag)
     if not files:
         raise BagError(f'{bag}: no .mcap file to read')
-    messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in topics}
+    messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in topics or ()}
     types: dict[str, str] = {}
     custom = custom_data(read_metadata_yaml(bag))
     n_records = 0
@@ -57,6 +58,8 @@ def recover_with_mcap(bag: Path, topics: Sequence[str]) -> RawBag:
                         channels[record.id] = record
                     elif isinstance(record, Message):
                         channel = channels.get(record.channel_id)
+                        if channel is not None and topics is None:
+                            messages.setdefault(channel.topic, [])
                         if channel is None or channel.topic not in messages:
                             continue
                         schema = schemas.get(channel.schema_id)
