@@ -9,15 +9,15 @@ import argparse
 import sys
 from typing import Sequence
 
-from bip_ros.cli import (bags, demo_data, evaluate, handshake, operator, report, ros2_setup,
-                         simulate, train)
+from bip_ros.cli import (bags, collect, demo_data, evaluate, handshake, operator, report,
+                         ros2_setup, simulate, train)
 from bip_ros.cli.errors import reported_errors
 
 __all__ = ['SUBCOMMANDS', 'build_parser', 'main']
 
 #: one module per subcommand, each with ``add_parser(subparsers)``, in --help order
-SUBCOMMANDS = (train, evaluate, demo_data, simulate, handshake, report, bags, operator,
-               ros2_setup)
+SUBCOMMANDS = (train, evaluate, demo_data, simulate, handshake, report, bags, collect,
+               operator, ros2_setup)
 
 
 def build_parser() -> argparse.ArgumentParser:
