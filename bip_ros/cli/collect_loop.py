@@ -1,6 +1,7 @@
 """The operator's session loop of ``bip-ros collect``, ROS-free: for each demonstration still
 to do, prompt (or not, headless), start the recorder with the demonstration's metadata, play
-the trajectory, stop, check the bag, then re-record / skip / quit.
+the trajectory, stop when it ends (the player's glide to rest is not recorded), check the bag,
+then re-record / skip / quit.
 
 The graph is reached through a *link* (:class:`bip_ros.graph.collect_link.GraphLink` on the
 running graph; a fake in the unit tests) with ``prepare``, ``start_recording``, ``play``,
@@ -97,13 +98,23 @@ def _wait_played(link, trajectory_id: str, t_play: float, timeout_s: float,
         st = link.player_status()
         if st.rx >= t_play and st.values.get('trajectory_id', trajectory_id) == trajectory_id:
             tick(st.progress)
-            if st.message == 'done':
+            if st.message in ('gliding', 'done'):     # the trajectory is over
                 return None
             if st.message in ('cancelled', 'fault'):
                 why = st.values.get('reason') or st.values.get('fault') or ''
                 return Outcome('aborted', [f'player {st.message}' + (f': {why}' if why else '')])
         time.sleep(0.05)
     return Outcome('aborted', [f'player did not finish within {timeout_s:.0f} s'])
+
+
+def _wait_at_rest(link, since: float, timeout_s: float = 30.0) -> None:
+    """Wait for the player to end its glide to rest (the next play is refused until then)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        st = link.player_status()
+        if st.rx >= since and st.message in ('done', 'idle', 'cancelled', 'fault'):
+            return
+        time.sleep(0.05)
 
 
 def record_one(session: Session, demo: Demonstration, link, rules: CheckRules,
@@ -127,6 +138,7 @@ def record_one(session: Session, demo: Demonstration, link, rules: CheckRules,
         session.finish(demo, 'aborted', [problem])
         return Outcome('aborted', [problem])
     outcome: Outcome | None
+    t_play = time.time()
     try:
         t_play = link.play()
         outcome = _wait_played(link, demo.trajectory_id, t_play, timeout_s, tick)
@@ -134,9 +146,12 @@ def record_one(session: Session, demo: Demonstration, link, rules: CheckRules,
         outcome = Outcome('aborted', ['interrupted by the operator (Ctrl-C)'])
     except Exception as exc:  # noqa: BLE001 - the robot is made safe before anything else
         outcome = Outcome('aborted', [_line(exc)])
+    since = t_play
     if outcome is not None:
+        since = time.time()
         link.cancel()
     link.stop_recording()
+    _wait_at_rest(link, since)
     if outcome is None:
         res = check_bag(session.bag_path(demo), rules)
         outcome = Outcome('passed' if res.passed else 'failed', res.problems)

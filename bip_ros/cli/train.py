@@ -1,4 +1,5 @@
-"""``bip-ros train``: learn a BIP model from CSV files or rosbag2 (MCAP) bags."""
+"""``bip-ros train``: learn a BIP model from CSV files or rosbag2 (MCAP) bags, or from a
+collection session folder (``bip-ros collect``; :mod:`bip_ros.cli.train_session`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -12,7 +13,9 @@ def add_parser(sub) -> None:
     p = sub.add_parser('train', help='learn a BIP model from demonstrations',
                        description='Learn a BIP model from CSV files or rosbag2 (MCAP) bags.')
     p.add_argument('inputs', nargs='+', metavar='INPUT',
-                   help='CSV file, folder of CSV files, bag directory, or folder of bags')
+                   help='CSV file, folder of CSV files, bag directory, folder of bags, or a '
+                        'session folder of bip-ros collect (its manifest.json: only the '
+                        'demonstrations that passed, with a report and a figure)')
     p.add_argument('--out', required=True, help='model file to write (exactly this path)')
     p.add_argument('--observed-columns', metavar='A:B',
                    help='observed DoFs of CSV inputs, a Python slice (end exclusive)')
@@ -41,6 +44,13 @@ def add_parser(sub) -> None:
 
 def cmd_train(args) -> int:
     from bip_ros.io.demonstrations import load_inputs, train_model
+    from bip_ros.io.session import is_session
+    if len(args.inputs) == 1 and is_session(args.inputs[0]):
+        out = Path(args.out)
+        if out.parent and not out.parent.exists():
+            raise CliError(f'{out.parent}: output directory does not exist')
+        from bip_ros.cli.train_session import train_on_session
+        return train_on_session(args, out, print)
 
     demos = load_inputs(args.inputs, args.observed_columns, args.rate_hz, args.controlled_topic,
                         show_progress=not args.quiet)

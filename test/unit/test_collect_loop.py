@@ -69,6 +69,8 @@ class FakeLink:
 
     def cancel(self):
         self.log.append(('cancel', self.meta['trajectory_id']))
+        self.status = PlayerStatus('cancelled', {'trajectory_id': self.meta['trajectory_id']},
+                                   time.time() + 0.01)
 
     def stop_recording(self):
         self.log.append(('stop', self.current.name))
