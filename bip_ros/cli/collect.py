@@ -130,10 +130,13 @@ def cmd_collect(args) -> int:
 def _connect(args, session):
     """``(graph or None, link)``: the simulated collection graph started here, or a link to
     the running one."""
-    from bip_ros.graph.collect_link import GraphLink, start_collection_graph
+    from bip_ros.graph.collect_link import GraphLink, start_collection_graph, stop_leftover_graph
     if args.sim:
         if session.library_path is None:
             raise CliError(f'{session.root}: the session has no library to play')
+        n = stop_leftover_graph(session.root / 'logs')
+        if n:
+            print(f'stopped {n} node process(es) a killed session left running', flush=True)
         print(f'starting the simulated collection graph (logs in {session.root / "logs"}) ...',
               file=sys.stderr, flush=True)
         return start_collection_graph(session.bags_dir, session.library_path, args.domain_id,

@@ -19,7 +19,8 @@ from bip_ros.graph.errors import GraphError
 from bip_ros.graph.monitor import Monitor
 from bip_ros.graph.processes import Graph
 
-__all__ = ['PLAYER', 'PlayerStatus', 'GraphLink', 'start_collection_graph']
+__all__ = ['PLAYER', 'PlayerStatus', 'GraphLink', 'start_collection_graph',
+           'stop_leftover_graph']
 
 PLAYER = 'trajectory_player'
 #: the driver's safety states that mean the demonstration cannot go on
@@ -169,6 +170,50 @@ class GraphLink(Monitor):
         super().close()
 
 
+def _pgid_file(log_dir: Path) -> Path:
+    return Path(log_dir) / 'graph.pgid'
+
+
+def stop_leftover_graph(log_dir: Path, timeout_s: float = 10.0) -> int:
+    """Stop the graph a killed ``bip-ros collect --sim`` left running (its process group, from
+    ``log_dir/graph.pgid``, only the processes whose command line names ``log_dir``): SIGINT
+    (the recorder closes its bag), then SIGKILL. Returns how many processes were stopped."""
+    import os
+    import signal as sig
+    try:
+        pgid = int(_pgid_file(log_dir).read_text().strip())
+    except (OSError, ValueError):
+        return 0
+    mark = str(Path(log_dir).resolve())
+
+    def members() -> list[int]:
+        out = []
+        for d in Path('/proc').iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                if os.getpgid(int(d.name)) == pgid and \
+                        mark in (d / 'cmdline').read_bytes().decode(errors='replace'):
+                    out.append(int(d.name))
+            except (OSError, ProcessLookupError):
+                continue
+        return out
+    found = members()
+    for signum in (sig.SIGINT, sig.SIGKILL):
+        for pid in members():
+            try:
+                os.kill(pid, signum)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + timeout_s
+        while members() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        if not members():
+            break
+    _pgid_file(log_dir).unlink(missing_ok=True)
+    return len(found)
+
+
 def start_collection_graph(bags_dir: Path, library: Path, domain_id: int | None = None,
                            log_dir: Path | None = None, partner: dict | None = None,
                            startup_timeout_s: float = 90.0) -> tuple[Graph, GraphLink]:
@@ -178,7 +223,9 @@ def start_collection_graph(bags_dir: Path, library: Path, domain_id: int | None 
     g = Graph(domain_id, log_dir)
     link = None
     try:
-        g.start('sim_plant')
+        g.start('sim_plant', {'initial_pressure': 'rest'})   # a params file in log_dir: see
+        # stop_leftover_graph
+        _pgid_file(g.log_dir).write_text(str(g.pgid))
         g.start('pam_driver', {'backend': 'sim', 'autostart': True})
         g.start('sim_partner', {'mode': 'follow', 'wait_for_restart': True,
                                 'start_delay_s': 0.0, **(partner or {})})
