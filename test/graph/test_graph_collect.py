@@ -26,12 +26,10 @@ from bip_ros.graph.handshake import RunOptions, start_graph
 
 pytestmark = pytest.mark.graph
 
-LIBRARY = paths.config_path('trajectories/sim_training')
 
 
 def _library() -> Path:
-    path = Path(str(LIBRARY))
-    return path if path.suffix == '.yaml' else path.with_suffix('.yaml')
+    return paths.config_path('trajectories/sim_training')
 
 
 def _collect(session: Path, *extra, timeout=900) -> subprocess.CompletedProcess:

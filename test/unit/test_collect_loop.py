@@ -153,3 +153,76 @@ def test_a_killed_attempt_is_re_recorded_and_finished_bags_stay(tmp_path):
     assert rc == 0 and [d.status for d in resumed.demos] == ['passed'] * 3
     assert resumed.demos[1].bag == 'bags/demo_002' and resumed.demos[1].attempts == 2
     assert {p.name: p.read_bytes() for p in first.iterdir()} == before
+
+
+# ------------------------------------------------------------------ the command line, no graph
+def _cli(argv, capsys):
+    from bip_ros.cli.main import main
+    rc = main(argv)
+    return rc, capsys.readouterr()
+
+
+def test_collect_refuses_bad_input_in_one_line_and_creates_nothing(tmp_path, capsys):
+    from bip_ros import paths
+    lib = str(paths.config_path('trajectories/sim_training'))
+    target = tmp_path / 'study'
+    rc, cap = _cli(['collect', str(target), '--participants', 'P01,../x', '--library', lib,
+                    '--headless'], capsys)
+    assert rc == 2 and len(cap.err.strip().splitlines()) == 1
+    assert "participant id '../x'" in cap.err and 'no path characters' in cap.err
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('format: bip_ros.trajectory_library\nversion: 1\ntrajectories: [{id: T1}]\n')
+    rc, cap = _cli(['collect', str(target), '--participants', 'P01', '--library', str(bad)],
+                   capsys)
+    assert rc == 2 and len(cap.err.strip().splitlines()) == 1 and str(bad) in cap.err
+    (tmp_path / 'notyaml.yaml').write_text('{{{')
+    rc, cap = _cli(['collect', str(target), '--participants', 'P01', '--library',
+                    str(tmp_path / 'notyaml.yaml')], capsys)
+    assert rc == 2 and len(cap.err.strip().splitlines()) == 1
+    rc, cap = _cli(['collect', str(target), '--participants', 'P01', '--library', lib,
+                    '--trajectories', 'T01,T99'], capsys)
+    assert rc == 2 and "unknown trajectory id 'T99'" in cap.err
+    rc, cap = _cli(['collect', str(target)], capsys)
+    assert rc == 2 and 'a new session needs --participants and --library' in cap.err
+    assert not target.exists()
+
+
+def test_train_on_a_session_uses_only_passed_demonstrations(tmp_path, capsys):
+    s = Session.create(tmp_path / 's', ['P01', 'P02'], ['T01', 'T02', 'T03'], seed=1)
+    link = FakeLink(s.bags_dir)
+    for d in s.demos[:5]:
+        record_one(s, d, link, CheckRules(), 5.0)
+    s.finish(s.demos[1], 'failed', ['/pam/state: 50.0 Hz, expected 100 Hz'])
+    s.skip(s.demos[5])
+    out = tmp_path / 'm' / 'model.npz'
+    out.parent.mkdir()
+    rc, cap = _cli(['train', str(s.root), '--out', str(out), '--quiet', '--n-basis', '5'],
+                   capsys)
+    assert rc == 0, cap.err
+    assert 'session ' in cap.out and '4 demonstration(s) used, 2 rejected' in cap.out
+    assert f'rejected {s.demos[1].id}: failed: /pam/state: 50.0 Hz' in cap.out
+    assert f'rejected {s.demos[5].id}: skipped' in cap.out
+    assert 'participant P01: ' in cap.out and 'participant P02: ' in cap.out
+    assert 'held-out controlled-DoF error n/a' not in cap.out
+    assert (out.parent / 'model_demonstrations.png').is_file()
+    from bip_ros.core.model import BipModel
+    m = BipModel.load(out)
+    assert m.n_demos == 4 and m.info['participants'] == ['P01', 'P02']
+
+
+def test_a_recorder_refusing_to_start_aborts_before_anything_plays(tmp_path):
+    from bip_ros.graph.errors import GraphError
+    s = session(tmp_path)
+    link = FakeLink(s.bags_dir)
+
+    def full_disk():
+        link.log.append(('start', None))
+        raise GraphError('recorder refused to start: refused: /x: 10 bytes free < '
+                         'min_free_bytes 67108864')
+    link.start_recording = full_disk
+    rc = run_session(s, link, ui(), CheckRules(), {}, 5.0, progress=False)
+    assert rc == 3 and [c for c, _ in link.log] == ['prepare', 'start']
+    d = Session.open(s.root).demos[0]
+    assert d.status == 'aborted' and d.bag is None
+    assert d.checks == ['recorder refused to start: refused: /x: 10 bytes free < '
+                        'min_free_bytes 67108864']
