@@ -108,7 +108,9 @@ class GraphLink(Monitor):
     def prepare(self, participant: str, trajectory_id: str, repetition: int,
                 speed: str = '') -> None:
         """The recorder's custom_data and the player's trajectory for the next demonstration;
-        a sim partner (if any) gets a new reach from rest."""
+        a sim partner (if any) gets a new reach from rest. The monitored streams start
+        afresh (memory stays bounded over a long session)."""
+        self.clear()
         self.set_params('recorder', {'participant': participant, 'trajectory_id': trajectory_id,
                                      'repetition': str(repetition), 'speed': speed})
         self.set_params(PLAYER, {'trajectory_id': trajectory_id})

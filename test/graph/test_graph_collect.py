@@ -145,7 +145,8 @@ def test_sigkill_mid_demonstration_then_resume(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    time.sleep(3.0)            # the graph's nodes die with their parent (PR_SET_PDEATHSIG)
+    # the graph's nodes outlive the killed collect (its recorder still writing the bag); the
+    # resumed collect stops them (stop_leftover_graph) before it moves that bag aside
     first = done[0]
     first_bag = session / first['bag']
     before = _tree_hash(first_bag)
@@ -154,6 +155,7 @@ def test_sigkill_mid_demonstration_then_resume(tmp_path):
     print(r.stdout[-3000:], r.stderr[-2000:])
     assert r.returncode == 0, r.stderr[-2000:]
     assert f'{interrupted}: interrupted during attempt 1; re-recording' in r.stdout
+    assert 'node process(es) a killed session left running' in r.stdout
     assert _tree_hash(first_bag) == before
     m = _manifest(session)
     by_id = {d['id']: d for d in m['demonstrations']}
