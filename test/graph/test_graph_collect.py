@@ -138,7 +138,8 @@ def test_sigkill_mid_demonstration_then_resume(tmp_path):
                 break
             time.sleep(0.2)
         else:
-            pytest.fail('the second demonstration never started')
+            proc.kill()
+            pytest.fail(f'the second demonstration never started: {proc.communicate()[0]}')
         time.sleep(3.0)                                  # mid-demonstration
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
@@ -153,7 +154,7 @@ def test_sigkill_mid_demonstration_then_resume(tmp_path):
     interrupted = active
     r = _collect(session)
     print(r.stdout[-3000:], r.stderr[-2000:])
-    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
     assert f'{interrupted}: interrupted during attempt 1; re-recording' in r.stdout
     assert 'node process(es) a killed session left running' in r.stdout
     assert _tree_hash(first_bag) == before
