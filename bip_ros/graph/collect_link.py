@@ -23,6 +23,8 @@ __all__ = ['PLAYER', 'PlayerStatus', 'GraphLink', 'start_collection_graph',
            'stop_leftover_graph']
 
 PLAYER = 'trajectory_player'
+#: the player's /pam/reference rate in the simulated collection graph (the smoother's)
+PLAYER_RATE_HZ = 10.0
 #: the driver's safety states that mean the demonstration cannot go on
 DRIVER_ABORT_STATES = ('estop', 'ramp_to_safe', 'safe')
 
@@ -232,7 +234,11 @@ def start_collection_graph(bags_dir: Path, library: Path, domain_id: int | None 
         g.start('sim_partner', {'mode': 'follow', 'wait_for_restart': True,
                                 'start_delay_s': 0.0, **(partner or {})})
         g.start('recorder', {'out_dir': str(Path(bags_dir).resolve())})
-        g.start(PLAYER, {'library': str(Path(library).resolve()), 'autostart': True})
+        # 10 Hz, the smoother's rate: the driver's flood guard on /pam/reference
+        # (reference_max_rate_hz 30) drops a 100 Hz stream, and a starved reference watchdog
+        # ramps the driver to safe mid-demonstration
+        g.start(PLAYER, {'library': str(Path(library).resolve()), 'autostart': True,
+                         'rate_hz': PLAYER_RATE_HZ})
         link = GraphLink(g.domain_id)
         ready = link.wait_ready(startup_timeout_s)
         dead = [n for n, a in g.alive().items() if not a]
