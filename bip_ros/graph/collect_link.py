@@ -7,7 +7,7 @@ the demonstration).
 
 :class:`GraphLink` is an rclpy node in this process (the :class:`~bip_ros.graph.monitor.Monitor`
 plus persistent clients); :func:`start_collection_graph` starts the simulated collection graph
-(sim_plant, pam_driver, sim_partner in follow mode, recorder, trajectory_player) as processes.
+(:mod:`bip_ros.graph.collection`'s node list) as processes.
 """
 from __future__ import annotations
 
@@ -23,8 +23,6 @@ __all__ = ['PLAYER', 'PlayerStatus', 'GraphLink', 'start_collection_graph',
            'stop_leftover_graph']
 
 PLAYER = 'trajectory_player'
-#: the player's /pam/reference rate in the simulated collection graph (the smoother's)
-PLAYER_RATE_HZ = 10.0
 #: the driver's safety states that mean the demonstration cannot go on
 DRIVER_ABORT_STATES = ('estop', 'ramp_to_safe', 'safe')
 
@@ -219,26 +217,22 @@ def stop_leftover_graph(log_dir: Path, timeout_s: float = 10.0) -> int:
 
 
 def start_collection_graph(bags_dir: Path, library: Path, domain_id: int | None = None,
-                           log_dir: Path | None = None, partner: dict | None = None,
-                           startup_timeout_s: float = 90.0) -> tuple[Graph, GraphLink]:
-    """The simulated collection graph as processes (sim_plant, pam_driver, sim_partner
-    following the robot, recorder writing into ``bags_dir``, trajectory_player with
-    ``library``) and a :class:`GraphLink` to it, once the driver is up. Raises GraphError."""
-    g = Graph(domain_id, log_dir)
+                           log_dir: Path | None = None, startup_timeout_s: float = 90.0
+                           ) -> tuple[Graph, GraphLink]:
+    """The simulated collection graph (:func:`bip_ros.graph.collection.collection_graph`:
+    sim_plant, pam_driver, trajectory_player with ``library``, sim_partner following the
+    robot, recorder writing into ``bags_dir``) and a :class:`GraphLink` to it, once the driver
+    is up. Raises GraphError."""
+    from bip_ros.graph.collection import CollectionOptions, collection_graph
+    opts = CollectionOptions(library=str(library), out_dir=str(bags_dir), domain_id=domain_id,
+                             log_dir=str(log_dir) if log_dir else None,
+                             # every node then has a params file in log_dir on its command
+                             # line, which stop_leftover_graph recognises
+                             params={'sim_plant': {'initial_pressure': 'rest'}})
+    g = collection_graph(opts)
     link = None
     try:
-        g.start('sim_plant', {'initial_pressure': 'rest'})   # a params file in log_dir: see
-        # stop_leftover_graph
         _pgid_file(g.log_dir).write_text(str(g.pgid))
-        g.start('pam_driver', {'backend': 'sim', 'autostart': True})
-        g.start('sim_partner', {'mode': 'follow', 'wait_for_restart': True,
-                                'start_delay_s': 0.0, **(partner or {})})
-        g.start('recorder', {'out_dir': str(Path(bags_dir).resolve())})
-        # 10 Hz, the smoother's rate: the driver's flood guard on /pam/reference
-        # (reference_max_rate_hz 30) drops a 100 Hz stream, and a starved reference watchdog
-        # ramps the driver to safe mid-demonstration
-        g.start(PLAYER, {'library': str(Path(library).resolve()), 'autostart': True,
-                         'rate_hz': PLAYER_RATE_HZ})
         link = GraphLink(g.domain_id)
         ready = link.wait_ready(startup_timeout_s)
         dead = [n for n, a in g.alive().items() if not a]
