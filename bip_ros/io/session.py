@@ -155,7 +155,9 @@ class Session:
         """A new session in ``root`` (absent or empty): the plan, a copy of ``library`` and of
         ``config_files``, their sha256. Raises :class:`SessionError` on bad arguments."""
         root = Path(root)
-        if root.exists() and (not root.is_dir() or any(root.iterdir())):
+        empty_bags = (root / BAGS).is_dir() and not any((root / BAGS).iterdir())
+        if root.exists() and (not root.is_dir() or any(
+                p.name != BAGS or not empty_bags for p in root.iterdir())):
             raise SessionError(f'{root}: exists and is not an empty folder (resume a session '
                                f'with its folder holding {MANIFEST})')
         participants = [validate_participant(p) for p in participants]
@@ -166,7 +168,7 @@ class Session:
         if int(repetitions) < 1:
             raise SessionError(f'repetitions must be >= 1, got {repetitions}')
         root.mkdir(parents=True, exist_ok=True)
-        (root / BAGS).mkdir()
+        (root / BAGS).mkdir(exist_ok=True)   # a recorder may have made it (empty)
         files: dict[str, dict] = {}
         if library is not None:
             shutil.copyfile(library, root / LIBRARY)

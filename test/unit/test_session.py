@@ -76,6 +76,7 @@ def test_bad_arguments_and_folders(tmp_path):
         new(tmp_path, participants=['P01', 'P01'])
     with pytest.raises(SessionError, match='repetitions'):
         new(tmp_path, repetitions=0)
+    (tmp_path / 'session' / 'bags').mkdir(parents=True)   # a launched recorder's out_dir
     new(tmp_path)
     with pytest.raises(SessionError, match='not an empty folder'):
         new(tmp_path)
