@@ -37,7 +37,8 @@ class Outcome:
 class Ui:
     """The operator's terminal: prompts, countdown and choices; ``headless`` answers every
     prompt itself (start at once; re-record a failed bag up to ``retries`` times, then move on;
-    quit after an abort, since an e-stop needs a person)."""
+    re-record after a driver fault up to ``retries`` times, then quit; quit after an e-stop,
+    which needs a person)."""
 
     def __init__(self, headless: bool, countdown_s: int = 3, retries: int = 1,
                  out: TextIO | None = None, ask: Callable[[str], str] = input) -> None:
@@ -75,12 +76,29 @@ class Ui:
             self.say('  bag passed the checks')
             return 'next'
         if self.headless:
-            if outcome.status == 'aborted':
+            if outcome.status == 'aborted' and (_estop(outcome) or demo.attempts > self.retries):
                 return 'quit'
             return 'rerecord' if demo.attempts <= self.retries else 'next'
         answer = self.ask('  r: re-record, s: skip, q: quit, Enter: keep and go on > ')
         return {'r': 'rerecord', 's': 'skip', 'q': 'quit'}.get(answer.strip().lower()[:1],
                                                                 'next')
+
+
+def _estop(outcome: Outcome) -> bool:
+    """Whether the abort was the latched e-stop (it needs a person to release it)."""
+    return any(p.startswith('driver estop') for p in outcome.problems)
+
+
+def _wait_driver_ok(link, timeout_s: float) -> str | None:
+    """None once the driver can carry a demonstration, else its problem after ``timeout_s``
+    (at once for a latched e-stop). A fault clears by itself once its cause is gone."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        problem = link.driver_problem()
+        if problem is None or problem.startswith('driver estop') or \
+                time.monotonic() >= deadline:
+            return problem
+        time.sleep(0.1)
 
 
 def _line(exc: BaseException) -> str:
@@ -118,13 +136,15 @@ def _wait_at_rest(link, since: float, timeout_s: float = 30.0) -> None:
 
 
 def record_one(session: Session, demo: Demonstration, link, rules: CheckRules,
-               timeout_s: float, tick: Callable[[float], None] = lambda _p: None) -> Outcome:
-    """One attempt of ``demo``: begin, record, play, stop, check; the manifest follows each
-    step. Anything that goes wrong after the recorder started aborts (player cancelled first)."""
+               timeout_s: float, tick: Callable[[float], None] = lambda _p: None,
+               ready_s: float = 20.0) -> Outcome:
+    """One attempt of ``demo``: begin, wait up to ``ready_s`` for the driver to be ok, record,
+    play, stop, check; the manifest follows each step. Anything that goes wrong after the
+    recorder started aborts (player cancelled first)."""
     session.begin(demo)
     try:
         link.prepare(demo.participant, demo.trajectory_id, demo.repetition)
-        problem = link.driver_problem()
+        problem = _wait_driver_ok(link, ready_s)
         bag = None if problem else link.start_recording()
     except (ValueError, OSError, RuntimeError) as exc:   # GraphError: nothing recorded
         problem = _line(exc)

@@ -34,7 +34,7 @@ def _library() -> Path:
 
 def _collect(session: Path, *extra, timeout=900) -> subprocess.CompletedProcess:
     cmd = [sys.executable, '-m', 'bip_ros.cli', 'collect', str(session), '--sim', '--headless',
-           *extra]
+           '--retries', '2', *extra]     # a loaded VM may trip a driver watchdog: re-record
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
 
 

@@ -221,8 +221,32 @@ def test_a_recorder_refusing_to_start_aborts_before_anything_plays(tmp_path):
                          'min_free_bytes 67108864')
     link.start_recording = full_disk
     rc = run_session(s, link, ui(), CheckRules(), {}, 5.0, progress=False)
-    assert rc == 3 and [c for c, _ in link.log] == ['prepare', 'start']
+    # headless: tried once more (a fault may clear), then the session stops
+    assert rc == 3 and [c for c, _ in link.log] == ['prepare', 'start'] * 2
     d = Session.open(s.root).demos[0]
-    assert d.status == 'aborted' and d.bag is None
+    assert d.status == 'aborted' and d.bag is None and d.attempts == 2
     assert d.checks == ['recorder refused to start: refused: /x: 10 bytes free < '
                         'min_free_bytes 67108864']
+
+
+def test_headless_re_records_after_a_driver_fault_that_clears(tmp_path):
+    s = session(tmp_path)
+    link = FakeLink(s.bags_dir)
+    play = link.play
+
+    def faulty_play():                      # the first play trips a fault that then clears
+        t = play()
+        if link.n == 1:
+            link.problem = 'driver ramp_to_safe: measured pressures stale'
+        return t
+
+    def cancel():
+        link.log.append(('cancel', link.meta['trajectory_id']))
+        link.problem = None
+        link.status = PlayerStatus('cancelled', {}, time.time() + 0.01)
+    link.play, link.cancel = faulty_play, cancel
+    link.status = PlayerStatus()
+    rc = run_session(s, link, ui(), CheckRules(), {}, 5.0, progress=False)
+    assert rc == 0 and [d.status for d in s.demos] == ['passed'] * 3
+    assert s.demos[0].attempts == 2
+    assert s.demos[0].history[0]['checks'] == ['driver ramp_to_safe: measured pressures stale']
