@@ -1,4 +1,5 @@
-"""``bip-ros train``: learn a BIP model from CSV files or rosbag2 (MCAP) bags.
+"""``bip-ros train``: learn a BIP model from CSV files or rosbag2 (MCAP) bags, or from a
+collection session folder (``bip-ros collect``; :mod:`bip_ros.cli.train_session`).
 
 Several primitives (a library, ``bip_ros.core.library``): ``--label NAME INPUT`` per input
 folder (repeatable), or ``--labels-from-bags`` (each bag's ``custom_data`` ``interaction``, as
@@ -17,7 +18,9 @@ def add_parser(sub) -> None:
     p = sub.add_parser('train', help='learn a BIP model from demonstrations',
                        description='Learn a BIP model from CSV files or rosbag2 (MCAP) bags.')
     p.add_argument('inputs', nargs='*', metavar='INPUT',
-                   help='CSV file, folder of CSV files, bag directory, or folder of bags')
+                   help='CSV file, folder of CSV files, bag directory, folder of bags, or a '
+                        'session folder of bip-ros collect (its manifest.json: only the '
+                        'demonstrations that passed, with a report and a figure)')
     p.add_argument('--label', nargs=2, action='append', metavar=('NAME', 'INPUT'),
                    default=None, help='a primitive NAME trained on INPUT (repeatable; a NAME '
                    'may repeat): writes a library of primitives')
@@ -88,10 +91,13 @@ def _train_library(args, out: Path) -> int:
 
 def cmd_train(args) -> int:
     from bip_ros.io.demonstrations import load_inputs, train_model
-
+    from bip_ros.io.session import is_session
     out = Path(args.out)
     if out.parent and not out.parent.exists():
         raise CliError(f'{out.parent}: output directory does not exist')
+    if len(args.inputs) == 1 and not args.label and is_session(args.inputs[0]):
+        from bip_ros.cli.train_session import train_on_session
+        return train_on_session(args, out, print)
     if args.label or args.labels_from_bags:
         return _train_library(args, out)
     if not args.inputs:
