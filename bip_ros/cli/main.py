@@ -10,8 +10,7 @@ import sys
 from typing import Sequence
 
 from bip_ros.cli import (bags, collect, demo_data, evaluate, handshake, identify_lag, operator,
-                         report,
-                         ros2_setup, simulate, train, trajectories)
+                         report, ros2_setup, simulate, train, trajectories)
 from bip_ros.cli.errors import reported_errors
 
 __all__ = ['SUBCOMMANDS', 'build_parser', 'main']
