@@ -58,7 +58,7 @@ test: install
 
 # The issue's 10-of-10 `ros2 launch bip_ros handshake.launch.py` runs (`make test` runs fewer).
 test-launch10: install
-	BIP_ROS_LAUNCH_RUNS=10 $(PY) -m pytest -q test/tools/test_launch.py -k repeated
+	BIP_ROS_LAUNCH_RUNS=10 $(PY) -m pytest -q test/tools/test_tools_launch.py -k repeated -s
 
 # The import contracts (.importlinter) and the lint rules (ruff.toml); also run by `make test`.
 lint: $(VENV)/.deps

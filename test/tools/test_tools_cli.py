@@ -12,10 +12,6 @@ import tools_env as te
 import yaml
 from conftest import Graph
 
-QOS_IN = ('issue 16 "QoS shuts out ordinary tools": the subscriber requires TRANSIENT_LOCAL, '
-          'so a default-QoS (volatile) publisher is refused (fixed by H16a)')
-QOS_OUT = ('issue 16 "QoS shuts out ordinary tools": best-effort publisher, so a default '
-           '(reliable) subscriber gets nothing (fixed by H16a)')
 DEFAULT_QOS = ['--qos-reliability', 'reliable', '--qos-durability', 'volatile']
 
 
@@ -64,8 +60,7 @@ def handshake_graph(colcon_ws, tmp_path_factory):
 PUB = [
     ('/human/right_hand', 'geometry_msgs/msg/PointStamped',
      '{header: {frame_id: base_link}, point: {x: 0.8, y: -0.2, z: -0.3}}', 1),
-    pytest.param('/human/tracking', 'std_msgs/msg/Bool', '{data: true}', 2,
-                 marks=pytest.mark.xfail(reason=QOS_IN, strict=False)),
+    ('/human/tracking', 'std_msgs/msg/Bool', '{data: true}', 2),
     ('/pam/reference', 'sensor_msgs/msg/JointState', None, 1),
     ('/tracker/point', 'geometry_msgs/msg/PointStamped',
      '{point: {x: 0.5, y: 0.0, z: 0.0}}', 1),
@@ -73,8 +68,7 @@ PUB = [
      '{pose: {position: {x: 0.5}, orientation: {w: 1.0}}}', 1),
     ('/body_tracking_data', 'visualization_msgs/msg/MarkerArray', '{markers: []}', 1),
     ('/bip/trajectory', 'trajectory_msgs/msg/JointTrajectory', '{}', 1),
-    pytest.param('/bip/active', 'std_msgs/msg/Bool', '{data: false}', 1,
-                 marks=pytest.mark.xfail(reason=QOS_IN, strict=False)),
+    ('/bip/active', 'std_msgs/msg/Bool', '{data: false}', 1),
 ]
 
 
@@ -91,11 +85,9 @@ def test_topic_pub_default_qos_accepted(inputs_graph, topic, msg_type, body, sub
     assert 'Timed out' not in out, out
 
 
-ECHO = {  # output topic -> xfail reason on this branch (None: expected to pass)
-    '/human/right_hand': QOS_OUT, '/human/tracking': None, '/pam/sensor': QOS_OUT,
-    '/pam/valve_command': QOS_OUT, '/pam/state': QOS_OUT, '/pam/reference': None,
-    '/bip/trajectory': None, '/bip/phase': None, '/bip/active': None, '/diagnostics': None,
-}
+ECHO = ('/human/right_hand', '/human/tracking', '/pam/sensor', '/pam/valve_command',
+        '/pam/state', '/pam/reference', '/bip/trajectory', '/bip/phase', '/bip/active',
+        '/diagnostics')
 
 
 @pytest.fixture(scope='module')
@@ -114,8 +106,7 @@ def echoes(handshake_graph):
     return {t: (p.wait(timeout=200), p.output()) for t, p in procs.items()}
 
 
-@pytest.mark.parametrize('topic', [pytest.param(t, marks=pytest.mark.xfail(
-    reason=why, strict=False)) if why else t for t, why in ECHO.items()])
+@pytest.mark.parametrize('topic', ECHO)
 def test_topic_echo_default_qos_receives(echoes, topic):
     code, out = echoes[topic]
     assert code == 0 and '---' in out, f'exit {code}:\n{out[-2000:]}'

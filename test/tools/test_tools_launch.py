@@ -18,9 +18,6 @@ import tools_env as te
 
 HANDSHAKE_NODES = {'sim_plant', 'pam_driver', 'smoother', 'bip_node', 'sim_partner'}
 RUNS = int(os.environ.get('BIP_ROS_LAUNCH_RUNS', '2'))
-DOUBLE_SIGINT = ('issue 16 "a second SIGINT kills every node": ros.runtime.run() restores '
-                 "Python's SIGINT handler after try_shutdown() while the executor and nodes "
-                 'still exist (fixed by H16a)')
 
 
 def start_handshake(ws, graph, *args: str) -> te.Proc:
@@ -28,13 +25,25 @@ def start_handshake(ws, graph, *args: str) -> te.Proc:
                                   'handshake.launch.py', *args], cwd=graph.tmp)
 
 
-def stop(proc: te.Proc, group: bool, sigints: int) -> int | None:
-    """SIGINT ``sigints`` times (0.5 s apart) to the launch process or its group; its exit."""
+def stop(proc: te.Proc, group: bool, sigints: int) -> tuple[int | None, dict[str, float]]:
+    """SIGINT ``sigints`` times (0.5 s apart) to the launch process or its group; its exit
+    and, per launched node, the seconds from the first SIGINT until launch reported its exit
+    (read off launch's own log lines as they appear: a measurement, not asserted)."""
+    t0 = time.monotonic()
+    exit_s: dict[str, float] = {}
     for i in range(sigints):
         if i:
             time.sleep(0.5)
         proc.sigint(group=group)
-    return proc.wait(timeout=90)
+    end = t0 + 90
+    while proc.p.poll() is None and time.monotonic() < end:
+        for name in te.launch_exits(proc.output()):
+            exit_s.setdefault(name, round(time.monotonic() - t0, 2))
+        time.sleep(0.1)
+    code = proc.wait(timeout=max(1.0, end - time.monotonic()))
+    for name in te.launch_exits(proc.output()):
+        exit_s.setdefault(name, round(time.monotonic() - t0, 2))
+    return code, exit_s
 
 
 def run_once(ws, make_graph, group: bool = False, sigints: int = 1) -> dict:
@@ -45,10 +54,12 @@ def run_once(ws, make_graph, group: bool = False, sigints: int = 1) -> dict:
     t0 = time.monotonic()
     phase = te.probe(['phase', '--min', '0.95', '--timeout', '150'], env, timeout=150)
     reached_s = time.monotonic() - t0
-    code = stop(proc, group, sigints)
+    code, exit_s = stop(proc, group, sigints)
+    wall_s = time.monotonic() - t0
     out = proc.output()
     time.sleep(1.0)
-    return {'phase': phase, 'reached_s': reached_s, 'launch_exit': code,
+    return {'phase': phase, 'reached_s': reached_s, 'launch_exit': code, 'exit_s': exit_s,
+            'wall_s': wall_s,
             'exits': te.launch_exits(out), 'started': te.launch_started(out),
             'orphans': te.orphan_segments(graph.shm_before), 'output': out}
 
@@ -65,9 +76,9 @@ def check_clean(r: dict) -> None:
 @pytest.mark.parametrize('group,sigints', [
     (False, 1),
     # launch forwards its own SIGINT to nodes that got the group's: each sees two
-    pytest.param(True, 1, marks=pytest.mark.xfail(reason=DOUBLE_SIGINT, strict=False)),
-    pytest.param(False, 2, marks=pytest.mark.xfail(reason=DOUBLE_SIGINT, strict=False)),
-    pytest.param(True, 2, marks=pytest.mark.xfail(reason=DOUBLE_SIGINT, strict=False)),
+    (True, 1),
+    (False, 2),
+    (True, 2),
 ], ids=['launch-1', 'group-1', 'launch-2', 'group-2'])
 def test_launch_handshake_then_sigint(colcon_ws, make_graph, group, sigints):
     check_clean(run_once(colcon_ws, make_graph, group, sigints))
@@ -81,7 +92,9 @@ def test_launch_repeated(colcon_ws, make_graph, tmp_path):
         results.append(r)
         (tmp_path / f'run{i}.log').write_text(r['output'])
     lines = [f'run {i}: max phase {r["phase"]["max_phase"]} after {r["reached_s"]:.0f} s, '
-             f'launch exit {r["launch_exit"]}, node exits {r["exits"]}'
+             f'wall {r["wall_s"]:.0f} s, launch exit {r["launch_exit"]}, node exits '
+             f'{r["exits"]}, s from SIGINT to exit {r["exit_s"]}, leaked shm {r["orphans"]}, '
+             f'terminate warning {"failed to terminate" in r["output"]}'
              for i, r in enumerate(results)]
     print('\n'.join(lines))
     good = [r['phase']['ok'] and r['launch_exit'] == 0 and
@@ -99,9 +112,6 @@ def _other_bag(tmp_path: Path) -> Path:
     return dst
 
 
-@pytest.mark.xfail(reason='issue 16 "replay:=BAG is ignored": launch_ros writes it under /**, '
-                          'which loses to replayer: in config/replayer.yaml (fixed by H16a)',
-                   strict=False)
 def test_launch_replay_plays_the_given_bag(colcon_ws, make_graph, tmp_path):
     bag = _other_bag(tmp_path)
     env = colcon_ws.env(te.fresh_domain())
