@@ -46,7 +46,7 @@ def test_ros2_run_starts_and_stops_on_sigint(colcon_ws, make_graph, node):
     code = proc.wait(timeout=60)
     assert code == 0, f'{node}: exit {code}\n{proc.output()}'
     assert 'Traceback' not in proc.output()
-    assert te.orphan_segments(graph.shm_before) == []
+    assert te.orphan_segments(graph.shm_before, int(env['ROS_DOMAIN_ID'])) == []
 
 
 @pytest.mark.parametrize('node', te.NODES)

@@ -61,7 +61,7 @@ def run_once(ws, make_graph, group: bool = False, sigints: int = 1) -> dict:
     return {'phase': phase, 'reached_s': reached_s, 'launch_exit': code, 'exit_s': exit_s,
             'wall_s': wall_s,
             'exits': te.launch_exits(out), 'started': te.launch_started(out),
-            'orphans': te.orphan_segments(graph.shm_before), 'output': out}
+            'orphans': te.orphan_segments(graph.shm_before, int(env['ROS_DOMAIN_ID'])), 'output': out}
 
 
 def check_clean(r: dict) -> None:

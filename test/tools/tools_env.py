@@ -225,10 +225,22 @@ def _mapped_shm() -> set[str]:
     return names
 
 
-def orphan_segments(before: set[str]) -> list[str]:
+def domain_ports(domain: int) -> range:
+    """The ports (UDP, and the Fast DDS shared-memory port segments named after them) that the
+    default port mapping gives ``domain``: 7400 + 250 * domain and the 250 after it."""
+    base = 7400 + 250 * domain
+    return range(base, base + 250)
+
+
+def orphan_segments(before: set[str], domain: int | None = None) -> list[str]:
     """Fast DDS files created since ``before`` that no live process uses: what our exited
-    processes left behind (other sessions' live graphs on this machine are not counted)."""
+    processes left behind (other sessions' live graphs on this machine are not counted).
+    With ``domain``, only the port segments of that domain count (other sessions' graphs on
+    this machine come and go on other domains while a test runs)."""
     new = shm_files() - before
+    if domain is not None:
+        ports = domain_ports(domain)
+        new = {n for n in new if (m := re.search(r'port(\d+)', n)) and int(m[1]) in ports}
     if not new:
         return []
     used = _mapped_shm()
