@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -55,13 +56,24 @@ def _in(ns: str, cmd: list[str]) -> list[str]:
     return ['ip', 'netns', 'exec', ns, *cmd]
 
 
-@pytest.mark.xfail(reason='known failure on merged main (issue 16, open): the probe in the '
-                   'tracker namespace receives no bip/phase over the veth pair since the '
-                   'relative-name/QoS changes; passed on its own branch', strict=False)
+def _abort_stuck(procs) -> None:
+    """SIGABRT to every process group still running: with PYTHONFAULTHANDLER set, each Python
+    process writes the stack of every thread into its log before it dies (what a hung node
+    was doing; the logs go into the failure message)."""
+    for proc in procs:
+        if proc.p.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGABRT)
+            except ProcessLookupError:
+                pass
+            proc.wait(timeout=20)
+
+
 def test_two_hosts_handshake(colcon_ws, make_graph, two_hosts):
     ns_t, ns_r = two_hosts
     env = colcon_ws.env(te.fresh_domain())
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', FASTDDS_BUILTIN_TRANSPORTS='UDPv4')
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', FASTDDS_BUILTIN_TRANSPORTS='UDPv4',
+               PYTHONFAULTHANDLER='1')
     graph = make_graph(env)
     ros2 = str(te.BIN / 'ros2')
     for node, extra in (('bip_node', []), ('smoother', []),
@@ -73,9 +85,16 @@ def test_two_hosts_handshake(colcon_ws, make_graph, two_hosts):
     probe = subprocess.run(_in(ns_r, [sys.executable, str(te.PROBE), 'phase', '--min', '0.9',
                                       '--timeout', '180']), env=env, capture_output=True,
                            text=True, timeout=240)
-    logs = '\n'.join(f'--- {p.log.name}\n{p.output()[-1500:]}' for p in graph.procs)
-    assert probe.returncode == 0, f'{probe.stdout}\n{probe.stderr}\n{logs}'
+    if probe.returncode != 0:
+        _abort_stuck(graph.procs)
+    assert probe.returncode == 0, f'{probe.stdout}\n{probe.stderr}\n{_logs(graph.procs)}'
     for proc in graph.procs:
         proc.sigint(group=True)
     codes = {p.log.name: p.wait(timeout=60) for p in graph.procs}
-    assert set(codes.values()) == {0}, f'{codes}\n{logs}'
+    if None in codes.values():
+        _abort_stuck(graph.procs)
+    assert set(codes.values()) == {0}, f'{codes}\n{_logs(graph.procs)}'
+
+
+def _logs(procs) -> str:
+    return '\n'.join(f'--- {p.log.name}\n{p.output()[-6000:]}' for p in procs)
