@@ -235,12 +235,22 @@ def domain_ports(domain: int) -> range:
 def orphan_segments(before: set[str], domain: int | None = None) -> list[str]:
     """Fast DDS files created since ``before`` that no live process uses: what our exited
     processes left behind (other sessions' live graphs on this machine are not counted).
-    With ``domain``, only the port segments of that domain count (other sessions' graphs on
-    this machine come and go on other domains while a test runs)."""
-    new = shm_files() - before
+
+    With ``domain``, port files count only if they are that domain's ports (other sessions'
+    graphs come and go on other domains while a test runs); the per-participant segments
+    (random names, not attributable to a domain) always count.
+
+    A port's bare data file, left without its ``_el`` / ``_mutex`` lock files, is not a leak:
+    the installed Fast DDS (2.14) sometimes leaves it on a clean exit, a bare rclpy node
+    included (5 of 12 runs here); its name is fixed by the domain and participant index, so the
+    next participant on that port opens and reinitialises it and such files cannot pile up.
+    What a killed process leaves (the lock files, the participant segments) is counted."""
+    now = shm_files()
+    new = now - before
     if domain is not None:
         ports = domain_ports(domain)
-        new = {n for n in new if (m := re.search(r'port(\d+)', n)) and int(m[1]) in ports}
+        new = {n for n in new
+               if not (m := re.search(r'port(\d+)', n)) or int(m[1]) in ports}
     if not new:
         return []
     used = _mapped_shm()
@@ -248,7 +258,12 @@ def orphan_segments(before: set[str], domain: int | None = None) -> list[str]:
     for name in sorted(new - used):
         base = name[len('sem.'):] if name.startswith('sem.') else name
         base = re.sub(r'(_el|_mutex)$', '', base)
-        if base not in used and f'{base}_el' not in used:
+        if base in used or f'{base}_el' in used:
+            continue
+        released_port = (name == base and re.fullmatch(r'fastrtps_port\d+', name)
+                         and not any(c in now for c in (f'{name}_el', f'{name}_mutex',
+                                                        f'sem.{name}_mutex')))
+        if not released_port:
             orphans.append(name)
     return orphans
 
