@@ -225,10 +225,32 @@ def _mapped_shm() -> set[str]:
     return names
 
 
-def orphan_segments(before: set[str]) -> list[str]:
+def domain_ports(domain: int) -> range:
+    """The ports (UDP, and the Fast DDS shared-memory port segments named after them) that the
+    default port mapping gives ``domain``: 7400 + 250 * domain and the 250 after it."""
+    base = 7400 + 250 * domain
+    return range(base, base + 250)
+
+
+def orphan_segments(before: set[str], domain: int | None = None) -> list[str]:
     """Fast DDS files created since ``before`` that no live process uses: what our exited
-    processes left behind (other sessions' live graphs on this machine are not counted)."""
-    new = shm_files() - before
+    processes left behind (other sessions' live graphs on this machine are not counted).
+
+    With ``domain``, port files count only if they are that domain's ports (other sessions'
+    graphs come and go on other domains while a test runs); the per-participant segments
+    (random names, not attributable to a domain) always count.
+
+    A port's bare data file, left without its ``_el`` / ``_mutex`` lock files, is not a leak:
+    the installed Fast DDS (2.14) sometimes leaves it on a clean exit, a bare rclpy node
+    included (5 of 12 runs here); its name is fixed by the domain and participant index, so the
+    next participant on that port opens and reinitialises it and such files cannot pile up.
+    What a killed process leaves (the lock files, the participant segments) is counted."""
+    now = shm_files()
+    new = now - before
+    if domain is not None:
+        ports = domain_ports(domain)
+        new = {n for n in new
+               if not (m := re.search(r'port(\d+)', n)) or int(m[1]) in ports}
     if not new:
         return []
     used = _mapped_shm()
@@ -236,7 +258,12 @@ def orphan_segments(before: set[str]) -> list[str]:
     for name in sorted(new - used):
         base = name[len('sem.'):] if name.startswith('sem.') else name
         base = re.sub(r'(_el|_mutex)$', '', base)
-        if base not in used and f'{base}_el' not in used:
+        if base in used or f'{base}_el' in used:
+            continue
+        released_port = (name == base and re.fullmatch(r'fastrtps_port\d+', name)
+                         and not any(c in now for c in (f'{name}_el', f'{name}_mutex',
+                                                        f'sem.{name}_mutex')))
+        if not released_port:
             orphans.append(name)
     return orphans
 
