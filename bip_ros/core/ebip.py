@@ -23,6 +23,12 @@ weights]``):
   Burgers et al. 1998, kept for comparison) -- adds no sampling noise per update, which
   matters with a small ensemble fed 30 observations a second.
 
+The still-hand rules of :mod:`bip_ros.core.stillness` apply as in the EKF: while waiting for
+the hand to move nothing is propagated and the mean phase velocity reads 0; at the onset the
+held observations are replayed (:class:`bip_ros.core.stillness.HeldSamples`); in the end rest,
+with the hand still, every member's velocity is at least the EKF's floor
+(:meth:`bip_ros.core.stillness.RestRegions.end_velocity`).
+
 Phases are clipped to [0, 1] and phase velocities to ``>= min_phase_velocity`` per member
 after every step (the EKF clips its mean the same way). Everything random comes from one
 ``numpy.random.Generator`` seeded with ``EnsembleConfig.seed`` at every :meth:`reset`, so a
@@ -31,16 +37,17 @@ replay is deterministic under a seed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg.blas import dgemm
 
 from bip_ros.params import node_spec
 
-from .filter import (Rollout, _basis_groups, process_noise, resolve_phase_accel_noise,
-                     rollout_grid)
+from .filter import (Rollout, _basis_groups, check_false_alarm, default_stillness_false_alarm,
+                     process_noise, resolve_phase_accel_noise, rollout_grid)
 from .model import BipModel
+from .stillness import HeldSamples, rest_regions
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
@@ -65,11 +72,13 @@ class EnsembleConfig:
     seed: int = 0
     form: str = 'sqrt'                    # 'sqrt' (ETKF transform) or 'perturbed' observations
     jitter: float = 0.0                   # regularising weight noise (x prior std) on demo draws
+    stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
 
     def validate(self) -> None:
         q = self.phase_accel_noise
         if q is not None and not math.isfinite(q):
             raise ValueError(f'ensemble config phase_accel_noise must be finite, got {q}')
+        check_false_alarm(self.stillness_false_alarm)
         for name in ('measurement_noise_scale', 'min_phase_velocity', 'jitter'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -115,7 +124,11 @@ class EnsembleBipFilter:
                                  f'{demo_weights.shape}')
         self._demo_w = demo_weights
         self._q_dt, self._q_chol = None, None
+        self._rest = self._rest_regions()
         self.reset()
+
+    def _rest_regions(self):
+        return rest_regions(self.model, self.config.stillness_false_alarm)
 
     # ------------------------------------------------------------------ state
     # The members are kept as their mean ``_mu (n,)`` and deviations ``_A (E, n)`` (rows sum
@@ -134,6 +147,8 @@ class EnsembleBipFilter:
         self._R_diag = self.model.noise_var[self._obs] * config.measurement_noise_scale
         self._R_isqrt = 1.0 / np.sqrt(self._R_diag)
         self._q_dt, self._q_chol = None, None
+        self._rest = self._rest_regions()
+
     def reset(self, phase_velocity: float | None = None) -> None:
         """Back to the prior (a new interaction): the same members for the same seed."""
         m, cfg, E = self.model, self.config, self._E
@@ -148,6 +163,12 @@ class EnsembleBipFilter:
         self._mu = X.mean(axis=0)
         X -= self._mu
         self._A = X
+        self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
+        self._held = HeldSamples(self._rest.test) if self.waiting else None
+        self._end_ref: np.ndarray | None = None
+        self._end_still = False
+        self.time = 0.0
+        self._t_end = self._rest.end_time(0.0, float(self._mu[0]), m.phase_velocity_mean)
         self._clip()
         self.n_updates = 0
         self.time = 0.0
@@ -195,7 +216,8 @@ class EnsembleBipFilter:
 
     @property
     def phase_velocity(self) -> float:
-        return float(self._mu[1])
+        """The mean phase velocity; 0 while the filter waits for the hand to move."""
+        return 0.0 if self.waiting else float(self._mu[1])
 
     @property
     def phase_std(self) -> float:
@@ -227,6 +249,9 @@ class EnsembleBipFilter:
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f'dt must be a finite number >= 0, got {dt}')
         if dt == 0:
+            return
+        if self.waiting:                     # the phase is held until the hand moves
+            self.time += dt
             return
         mu, A = self._mu, self._A
         mu[0] += dt * mu[1]
@@ -261,6 +286,19 @@ class EnsembleBipFilter:
             raise ValueError(f'expected {self._z_off.shape[0]} observed values, got {y.shape[0]}')
         if not np.isfinite(y).all():
             raise ValueError('observation contains NaN or inf')
+        if self.waiting:
+            if not self._held.moved(self.time, y):
+                return                       # kept for the onset (stillness.HeldSamples)
+            self._start_at_onset()
+        if self._mu[0] >= self._rest.rest_phase:
+            self._end_still = self._rest.still_since(y, self._end_ref)
+            self._end_ref = y.copy() if not self._end_still else self._end_ref
+        self._update(y, False)
+
+    def _update(self, y: np.ndarray, at_start: bool) -> None:
+        """The ensemble update with a checked observation; ``at_start``: every member's
+        phase and velocity are kept (the weights learn)."""
+        held = (self._mu[:2].copy(), self._A[:, :2].copy()) if at_start else None
         z = (y - self._z_off) * self._z_inv_scale
         A, E = self._A, self._E
         h = self._predicted_observations()
@@ -293,6 +331,8 @@ class EnsembleBipFilter:
         self.n_updates += 1
         if self.n_updates % 64 == 0:
             A -= A.mean(axis=0)                                   # round-off: rows sum to 0
+        if held is not None:
+            self._mu[:2], A[:, :2] = held
         self._clip()
 
     def assimilate(self, y_obs: np.ndarray, dt: float) -> None:
@@ -300,15 +340,37 @@ class EnsembleBipFilter:
         self.predict(dt)
         self.update(y_obs)
 
+    def _start_at_onset(self) -> None:
+        """As :meth:`BipFilter._start_at_onset`: replay the held observations."""
+        held, now = self._held, self.time
+        self.waiting, self._held = False, None
+        start = float(self._mu[0])
+        onset = max(start, self._rest.onset_phase)
+        for dt, y, at_start in held.replay(now, start, onset, self.model.phase_velocity_mean):
+            self.predict(dt)
+            if y is not None:
+                self._update(y, at_start)
+        self.time = now
+        self._t_end = self._rest.end_time(now, float(self._mu[0]),
+                                          self.model.phase_velocity_mean)
+
     def _clip(self) -> None:
-        """Every member's phase into [0, 1], phase velocity to >= min_phase_velocity."""
+        """Every member's phase into [0, 1], phase velocity to >= min_phase_velocity, and in
+        the end rest with the hand still to >= what reaches phase 1 by the deadline
+        (:meth:`bip_ros.core.stillness.RestRegions.end_velocity`)."""
         mu, A = self._mu, self._A
         P = A[:, :2] + mu[:2]
         lo = P.min(axis=0)
-        if lo[0] >= 0.0 and lo[1] >= self.config.min_phase_velocity and P[:, 0].max() <= 1.0:
+        hi = P[:, 0].max()
+        rest = self._end_still and hi >= self._rest.rest_phase
+        if lo[0] >= 0.0 and lo[1] >= self.config.min_phase_velocity and hi <= 1.0 and not rest:
             return
         np.clip(P[:, 0], 0.0, 1.0, out=P[:, 0])
         np.maximum(P[:, 1], self.config.min_phase_velocity, out=P[:, 1])
+        remaining = self._t_end - self.time
+        if rest and remaining > 0:
+            there = P[:, 0] >= self._rest.rest_phase
+            P[there, 1] = np.maximum(P[there, 1], (1.0 - P[there, 0]) / remaining)
         mu[:2] = P.mean(axis=0)
         A[:, :2] = P - mu[:2]
 

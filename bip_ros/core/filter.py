@@ -21,6 +21,14 @@ every 64 updates (the Joseph form for ``P_aa`` is available with ``FilterConfig.
 the optimal gain both are identical). The controlled block uses the same ``X_c``. The phase mean is
 clipped to [0, 1] and the phase-velocity mean to >= 0 after every step.
 
+Where the prior hand rests (before and after the reach) the phase follows the two rules of
+:mod:`bip_ros.core.stillness`: the phase is held (phase velocity reported as 0) until the
+partner's hand has moved, then the held observations are replayed with the wait aligned to the
+prior's rest before its motion onset (``HeldSamples``); in the end rest, with
+the partner's hand still, the phase velocity is at least what reaches phase 1 by the
+demonstrations' mean duration after the onset (``FilterConfig.stillness_false_alarm``,
+bip_node's ``stillness_false_alarm``; 0: the paper's constant-velocity model everywhere).
+
 The phase process noise is the model's (chosen at training by cross-validation,
 ``bip_ros.core.tuning``) unless ``FilterConfig.phase_accel_noise`` overrides it; every update
 records the predictive log-likelihood of its observation (``last_log_likelihood``).
@@ -28,13 +36,16 @@ records the predictive log-likelihood of its observation (``last_log_likelihood`
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg.blas import dgemm
 from scipy.linalg.lapack import dpotrf, dtrtri
 
+from bip_ros.params import node_spec
+
 from .model import BipModel
+from .stillness import HeldSamples, RestRegions, rest_regions
 
 
 @dataclass
@@ -51,11 +62,15 @@ class FilterConfig:
     full_covariance: bool = False         # also maintain the full controlled covariance block
     pending_limit: int = 256              # low-rank columns stacked before they are folded in
     joseph: bool = False                  # Joseph-form update of the active block (slower)
+    # per-observation probability that the still-hand test takes a still hand for a moving
+    # one (bip_ros.core.stillness); 0: no onset hold and no end-rest floor
+    stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
 
     def validate(self) -> None:
         q = self.phase_accel_noise
         if q is not None and not math.isfinite(q):
             raise ValueError(f'filter config phase_accel_noise must be finite, got {q}')
+        check_false_alarm(self.stillness_false_alarm)
         for name in ('measurement_noise_scale', 'min_phase_velocity'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -68,6 +83,16 @@ class FilterConfig:
             raise ValueError('filter config pending_limit must be >= 1')
         if int(self.max_rollout_samples) < 2:
             raise ValueError('filter config max_rollout_samples must be >= 2')
+
+
+def default_stillness_false_alarm() -> float:
+    """bip_node's ``stillness_false_alarm`` default (its one home is the node's spec)."""
+    return float(node_spec('bip_node')['stillness_false_alarm'].default)
+
+
+def check_false_alarm(a: float) -> None:
+    if not (math.isfinite(a) and 0.0 <= a < 1.0):
+        raise ValueError(f'filter config stillness_false_alarm must lie in [0, 1), got {a}')
 
 
 DEFAULT_PHASE_ACCEL_NOISE = 1e-3
@@ -165,7 +190,12 @@ class BipFilter:
         self._pending_limit = int(self.config.pending_limit)
         self._H = np.zeros((self._obs.size, self._n_a))
         self._q_dt, self._q = None, None
+        self._rest = self._rest_regions()
         self.reset()
+
+    def _rest_regions(self) -> RestRegions:
+        """The still-hand test and the prior's rest regions (bip_ros.core.stillness)."""
+        return rest_regions(self.model, self.config.stillness_false_alarm)
 
     def set_noise(self, phase_accel_noise: float, measurement_noise_scale: float) -> None:
         """New noise settings, used from the next prediction / update on (the state is kept)."""
@@ -178,6 +208,7 @@ class BipFilter:
         self._R = np.diag(self._R_diag)
         self.phase_accel_noise = resolve_phase_accel_noise(self.model, config.phase_accel_noise)
         self._q_dt, self._q = None, None
+        self._rest = self._rest_regions()
 
     # ------------------------------------------------------------------ state
     def reset(self, phase_velocity: float | None = None) -> None:
@@ -209,6 +240,12 @@ class BipFilter:
         self.n_updates = 0
         self.time = 0.0
         self.last_log_likelihood = 0.0
+        # waiting for the partner's hand to move (bip_ros.core.stillness): phase held
+        self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
+        self._held = HeldSamples(self._rest.test) if self.waiting else None
+        self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
+        self._end_still = False                     # ... and it has not moved since
+        self._t_end = self._rest.end_time(0.0, float(self._mu_a[0]), m.phase_velocity_mean)
 
     @property
     def phase(self) -> float:
@@ -216,7 +253,8 @@ class BipFilter:
 
     @property
     def phase_velocity(self) -> float:
-        return float(self._mu_a[1])
+        """The phase velocity estimate; 0 while the filter waits for the hand to move."""
+        return 0.0 if self.waiting else float(self._mu_a[1])
 
     @property
     def phase_std(self) -> float:
@@ -256,6 +294,9 @@ class BipFilter:
             raise ValueError(f'dt must be a finite number >= 0, got {dt}')
         if dt == 0:
             return
+        if self.waiting:                     # the phase is held until the hand moves
+            self.time += dt
+            return
         mu, P = self._mu_a, self._P_aa
         mu[0] += dt * mu[1]
         row = self._P_row
@@ -277,6 +318,18 @@ class BipFilter:
         total = float(y.sum())                      # NaN/inf propagate into the sum
         if not math.isfinite(total) and not np.isfinite(y).all():
             raise ValueError('observation contains NaN or inf')
+        if self.waiting:
+            if not self._held.moved(self.time, y):
+                return                       # kept for the onset (stillness.HeldSamples)
+            self._start_at_onset()
+        if self._mu_a[0] >= self._rest.rest_phase:
+            self._end_still = self._rest.still_since(y, self._end_ref)
+            self._end_ref = y.copy() if not self._end_still else self._end_ref
+        self._update(y, False)
+
+    def _update(self, y: np.ndarray, known_phase: bool) -> None:
+        """The EKF update with a checked observation; ``known_phase``: the phase column of
+        ``H`` is zero (the weights learn; phase and velocity stay while uncorrelated)."""
         z = (y - self._z_off) * self._z_inv_scale
         mu = self._mu_a
         H = self._H
@@ -289,6 +342,8 @@ class BipFilter:
             h[rows] = w @ v
             H[rows, 0] = w @ dv
             np.put(H, flat, v)                               # v into each row's weight block
+        if known_phase:
+            H[:, 0] = 0.0
         n_a = self._n_a
         PHt = (H @ self._P_row).T            # (n_a + n_c, D_o): [P_aa; P_ca] H'
         S = H @ PHt[:n_a] + self._R
@@ -329,6 +384,22 @@ class BipFilter:
         self.predict(dt)
         self.update(y_obs)
 
+    def _start_at_onset(self) -> None:
+        """The hand has moved: replay the held observations (:meth:`HeldSamples.replay`:
+        the wait beyond the prior's rest at the initial phase, the rest in real time through
+        predict / update), then go on with the onset observation."""
+        held, now = self._held, self.time
+        self.waiting, self._held = False, None
+        start = float(self._mu_a[0])
+        onset = max(start, self._rest.onset_phase)
+        for dt, y, at_start in held.replay(now, start, onset, self.model.phase_velocity_mean):
+            self.predict(dt)
+            if y is not None:
+                self._update(y, at_start)
+        self.time = now
+        self._t_end = self._rest.end_time(now, float(self._mu_a[0]),
+                                          self.model.phase_velocity_mean)
+
     def _clip(self) -> None:
         mu = self._mu_a
         if mu[0] < 0.0:
@@ -337,6 +408,10 @@ class BipFilter:
             mu[0] = 1.0
         if mu[1] < self.config.min_phase_velocity:
             mu[1] = self.config.min_phase_velocity
+        if self._end_still and mu[0] >= self._rest.rest_phase:   # end rest: the robot finishes
+            floor = self._rest.end_velocity(float(mu[0]), self.time, self._t_end)
+            if mu[1] < floor:
+                mu[1] = floor
 
     def fold(self) -> None:
         """Bring the controlled covariance block up to date now (e.g. between observations)."""

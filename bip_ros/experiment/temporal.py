@@ -99,6 +99,7 @@ class SweepConfig:
     pauses_s: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
     filters: tuple[str, ...] = ('ekf', 'ebip')
     filter_options: dict = field(default_factory=dict)   # {kind: {setting: value}}
+    still: bool = True                                   # include the still partner
 
     @classmethod
     def quick(cls, seed: int = 0) -> 'SweepConfig':
@@ -138,7 +139,7 @@ def scenarios(config: SweepConfig) -> list[Scenario]:
     out = [Scenario('speed', float(s)) for s in config.speeds]
     for fam in ('pause_before', 'pause_mid'):
         out += [Scenario(fam, float(p)) for p in config.pauses_s]
-    return out + [Scenario('still', 0.0)]
+    return out + ([Scenario('still', 0.0)] if config.still else [])
 
 
 # ---------------------------------------------------------------------- simulation

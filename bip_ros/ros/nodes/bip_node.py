@@ -119,6 +119,7 @@ class BipNode(LifecycleNode):
         kind = str(self.p['filter'])
         cfg = dict(phase_accel_noise=float(self.p['phase_accel_noise']),
                    measurement_noise_scale=float(self.p['measurement_noise_scale']),
+                   stillness_false_alarm=float(self.p['stillness_false_alarm']),
                    max_rollout_samples=int(self.p['max_trajectory_points']))
         if kind == 'ebip':
             cfg.update(ensemble_size=int(self.p['ensemble_size']), seed=int(self.p['seed']))
