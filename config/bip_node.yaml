@@ -27,4 +27,5 @@ bip_node:
     # Filter noise: the model's, chosen by cross-validation at training (bip-ros train prints
     # the scores); -1 = the model's phase noise, scale 1 = the model's observation noise.
     phase_accel_noise: -1.0
+    stillness_false_alarm: 0.001
     measurement_noise_scale: 1.0

@@ -344,15 +344,22 @@ class EnsembleBipFilter:
         """As :meth:`BipFilter._start_at_onset`: replay the held observations."""
         held, now = self._held, self.time
         self.waiting, self._held = False, None
-        start = float(self._mu[0])
+        mu = self._mu
+        start = float(mu[0])
         onset = max(start, self._rest.onset_phase)
-        for dt, y, at_start in held.replay(now, start, onset, self.model.phase_velocity_mean):
+        v0 = self.model.phase_velocity_mean
+        long_wait = held.waited_long(now, start, onset, v0)
+        for dt, y, at_start in held.replay(now, start, onset, v0):
             self.predict(dt)
             if y is not None:
                 self._update(y, at_start)
+        if long_wait:
+            mu[0], mu[1] = max(mu[0], onset), max(mu[1], v0)
+            sd, sd0 = self.phase_velocity_std, math.sqrt(self.model.phase_velocity_var)
+            if 0 < sd < sd0:
+                self._A[:, 1] *= sd0 / sd
         self.time = now
-        self._t_end = self._rest.end_time(now, float(self._mu[0]),
-                                          self.model.phase_velocity_mean)
+        self._t_end = self._rest.end_time(now, float(mu[0]), v0)
 
     def _clip(self) -> None:
         """Every member's phase into [0, 1], phase velocity to >= min_phase_velocity, and in

@@ -387,18 +387,27 @@ class BipFilter:
     def _start_at_onset(self) -> None:
         """The hand has moved: replay the held observations (:meth:`HeldSamples.replay`:
         the wait beyond the prior's rest at the initial phase, the rest in real time through
-        predict / update), then go on with the onset observation."""
+        predict / update); after a wait that long, the phase is at least the onset phase and
+        the velocity (mean and variance) at least the prior's. Then go on with the onset
+        observation."""
         held, now = self._held, self.time
         self.waiting, self._held = False, None
-        start = float(self._mu_a[0])
+        mu = self._mu_a
+        start = float(mu[0])
         onset = max(start, self._rest.onset_phase)
-        for dt, y, at_start in held.replay(now, start, onset, self.model.phase_velocity_mean):
+        v0 = self.model.phase_velocity_mean
+        long_wait = held.waited_long(now, start, onset, v0)
+        for dt, y, at_start in held.replay(now, start, onset, v0):
             self.predict(dt)
             if y is not None:
                 self._update(y, at_start)
+        if long_wait:
+            mu[0], mu[1] = max(mu[0], onset), max(mu[1], v0)
+            grow = self.model.phase_velocity_var - self._P_aa[1, 1]
+            if grow > 0:                       # + grow e_v e_v': stays positive definite
+                self._P_aa[1, 1] += grow
         self.time = now
-        self._t_end = self._rest.end_time(now, float(self._mu_a[0]),
-                                          self.model.phase_velocity_mean)
+        self._t_end = self._rest.end_time(now, float(mu[0]), v0)
 
     def _clip(self) -> None:
         mu = self._mu_a

@@ -194,12 +194,13 @@ class HeldSamples:
 
     At the onset the filter replays them (:meth:`replay`): those older than the prior's rest
     before the onset lasts at the demonstrations' mean pace (``(onset phase - initial phase)
-    / mean velocity`` seconds) are conditioned on at the initial phase (the partner waited
-    longer than the demonstrators: their extra wait is held at the start), the rest through
-    the filter's own predict / update in real time from the initial phase. A wait of any
-    length thereby ends at about the onset phase, at about the prior's velocity, where the
-    prior hand rests; a partner who starts at once (like the handwritten set's) is filtered
-    exactly as without the rule.
+    / mean velocity`` s before the onset) are conditioned on at the initial phase (the partner
+    waited longer than the demonstrators; all are within the still-hand test of the first),
+    the others run through the filter's own predict / update in real time from the initial
+    phase. After such a long wait the phase is at least the onset phase and the velocity at
+    least the prior's: a still hand says nothing about the partner's pace. A partner who
+    moved sooner (like the handwritten set's, who start at once) is filtered exactly as
+    without the rule.
     """
 
     def __init__(self, test: StillnessTest, capacity: int = HOLD_CAPACITY) -> None:
@@ -217,6 +218,12 @@ class HeldSamples:
         self.times.append(float(t))
         self.values.append(np.array(y, dtype=float))
         return False
+
+    def waited_long(self, t_onset: float, phase_start: float, onset_phase: float,
+                    mean_velocity: float) -> bool:
+        """Did the wait last at least the prior's rest before the onset?"""
+        t0 = self.times[0] if self.times else t_onset
+        return (t_onset - t0) * mean_velocity >= max(onset_phase - phase_start, 0.0)
 
     def replay(self, t_onset: float, phase_start: float, onset_phase: float,
                mean_velocity: float):

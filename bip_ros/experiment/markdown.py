@@ -267,6 +267,24 @@ def _fair_section(fair, claims) -> list[str]:
     return lines
 
 
+def _temporal_section(rows) -> list[str]:
+    """Section 7: the temporal sweep (speeds, pauses, a still partner; issue 11)."""
+    if not rows:
+        return []
+    from bip_ros.experiment.temporal import sweep_table
+    methods = sorted({r.method for r in rows})
+    return ['', '## 7. Following a partner in time (temporal sweep)', '',
+            'New simulated partners replay time-warped demonstrations (`bench/temporal.py`, '
+            '`bip_ros.experiment.temporal`): speed factors, pauses before and in the middle of '
+            'the reach, and a partner who never moves. End-phase error (target <= 0.05), RMSE '
+            '(Pa) of the predicted pressures at 25/50/75/100 % (the roll-out on the sample '
+            'grid) against the known-phase oracle, the lowest phase velocity during a pause over '
+            "the prior's (target < 0.1) and the still partner's reference travel over a normal "
+            f'handshake\'s (target < 5 %). Methods: {", ".join(methods)}.', '',
+            sweep_table(rows), '',
+            '![temporal sweep](temporal.png)', '']
+
+
 def _notes(gi: dict | None) -> list[str]:
     return ['', '## Notes', '',
             '- Everything is simulated: partner (`sim.partner`), arm (`sim.robot`), valves and '
@@ -279,9 +297,10 @@ def _notes(gi: dict | None) -> list[str]:
             '- Raw numbers: `report.json`.', '']
 
 
-def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float) -> str:
+def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float,
+                    temporal=()) -> str:
     """The whole ``report.md`` of one run (``exp``: ``run.Experiment``; ``analysis``:
-    ``report.Analysis``)."""
+    ``report.Analysis``; ``temporal``: the sweep's ``TemporalRow`` s)."""
     a = analysis
     lines = [*_header(summary, exp.graph, elapsed),
              *_protocol(summary, exp, n_test),
@@ -292,5 +311,6 @@ def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float) -
              *_hand_section(),
              *_claims_section(a.claims),
              *_fair_section(getattr(a, 'fair', None), a.claims),
+             *_temporal_section(list(temporal)),
              *_notes(exp.graph)]
     return '\n'.join(lines)

@@ -19,7 +19,8 @@ from bip_ros.experiment.run import Experiment, run_experiment
 from bip_ros.experiment.settings import FULL, QUICK
 from bip_ros.experiment.statistics import hand_profiles, period_ends, phase_stats, ttc_table
 
-__all__ = ['Analysis', 'analyse', 'build_report', 'summary_dict']
+__all__ = ['Analysis', 'analyse', 'build_report', 'summary_dict', 'temporal_section_rows',
+           'TEMPORAL_FIGURE']
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,18 @@ def summary_dict(exp: Experiment, a: Analysis, quick: bool, n_test: int,
     }
 
 
+TEMPORAL_FIGURE = 'temporal.png'
+"""The temporal sweep's figure (``bip_ros.experiment.temporal.plot_sweep``)."""
+
+
+def temporal_section_rows(out: Path, exp: Experiment, quick: bool) -> list:
+    """Run the temporal sweep (issue 11) on the report's model, draw ``temporal.png``."""
+    from bip_ros.experiment.temporal import SweepConfig, plot_sweep, temporal_sweep
+    rows = temporal_sweep(SweepConfig.for_report(quick, exp.seed), model=exp.model)
+    plot_sweep(rows, out / TEMPORAL_FIGURE)
+    return rows
+
+
 def build_report(out: Path, quick: bool = False, seed: int = 0,
                  phase_accel_noise: float | None = None, log=None,
                  graph: dict | None = None) -> dict:
@@ -114,11 +127,17 @@ def build_report(out: Path, quick: bool = False, seed: int = 0,
                            a.trajectory_muscle, exp.sim.muscles.names)
     exp.timings['figures'] = time.perf_counter() - t1
     say(f'  analysis {exp.timings["analysis"]:.1f} s, figures {exp.timings["figures"]:.1f} s')
+    t1 = time.perf_counter()
+    sweep = temporal_section_rows(out, exp, quick)
+    figures = [*figures, out / TEMPORAL_FIGURE]
+    exp.timings['temporal'] = time.perf_counter() - t1
+    say(f'  temporal sweep {len(sweep)} rows, {exp.timings["temporal"]:.1f} s')
 
     n_test = sum(1 for it in exp.items if it.kind in ('bip', 'static'))
     elapsed = time.perf_counter() - t_start
     summary = summary_dict(exp, a, quick, n_test, elapsed)
+    summary['temporal'] = [asdict(r) for r in sweep]
     (out / 'report.json').write_text(json.dumps(summary, indent=1, default=float))
-    (out / 'report.md').write_text(render_markdown(summary, exp, a, n_test, elapsed))
+    (out / 'report.md').write_text(render_markdown(summary, exp, a, n_test, elapsed, sweep))
     return {'report': out / 'report.md', 'figures': figures, 'elapsed_s': elapsed,
             'table': a.table, 'claims': a.claims, 'stats': a.stats, 'summary': summary}

@@ -38,7 +38,8 @@ from bip_ros.core.metrics import checkpoint_counts, rmse
 from bip_ros.core.model import BipModel
 
 __all__ = ['FAMILIES', 'METHODS', 'Scenario', 'SweepConfig', 'TemporalRow', 'scenarios',
-           'temporal_sweep', 'sweep_table', 'plot_sweep', 'score_replay']
+           'temporal_sweep', 'sweep_table', 'plot_sweep', 'score_replay', 'simulate_scenario',
+           'true_phase']
 
 FAMILIES = ('speed', 'pause_before', 'pause_mid', 'still')
 METHODS = ('ekf', 'ebip', 'oracle', 'prior')
@@ -106,6 +107,15 @@ class SweepConfig:
         return cls(seed=seed, n_people=1, n_trajectories=6, speeds=(0.5, 1.0, 2.0),
                    pauses_s=(2.0, 4.0))
 
+    @classmethod
+    def for_report(cls, quick: bool, seed: int = 0) -> 'SweepConfig':
+        """The sweep of ``bip-ros report``: the full sweep, or with ``--quick`` the default
+        filter on two recordings per cell (about ten seconds)."""
+        if not quick:
+            return cls(seed=seed)
+        return cls(seed=seed, n_people=1, n_trajectories=2, speeds=(0.5, 1.0, 2.0),
+                   pauses_s=(2.0,), filters=('ekf',))
+
 
 @dataclass(frozen=True)
 class TemporalRow:
@@ -156,7 +166,7 @@ class _Warped:
         return self.inner.sample(self.warp(t), robot_hand)
 
 
-def _simulate(scenario: Scenario, sim, policies, people, seed: int):
+def simulate_scenario(scenario: Scenario, sim, policies, people, seed: int):
     """Recordings (one per trajectory x person) of ``scenario`` and their true phases."""
     from bip_ros.sim.partner import Partner
     from bip_ros.sim.protocol import OpenLoopPolicy, run_interactions
@@ -174,7 +184,8 @@ def _simulate(scenario: Scenario, sim, policies, people, seed: int):
     return [r.to_array(RATE_HZ) for r in recs]
 
 
-def _true_phase(scenario: Scenario, T: int) -> np.ndarray:
+def true_phase(scenario: Scenario, T: int) -> np.ndarray:
+    """The true phase of each of ``T`` samples of ``scenario`` (demonstration time over its end)."""
     if scenario.family == 'still':
         return np.zeros(T)
     tau = np.array([scenario.warp(k / RATE_HZ) for k in range(T)])
@@ -291,9 +302,9 @@ def temporal_sweep(config: SweepConfig | None = None, model: BipModel | None = N
     for sc in scenarios(cfg):
         if progress:
             progress(sc.name)
-        datas = _simulate(sc, sim, policies, people, cfg.seed + 1)
+        datas = simulate_scenario(sc, sim, policies, people, cfg.seed + 1)
         for method in methods:
-            scores = [score_replay(model, d, _true_phase(sc, d.shape[0]), method,
+            scores = [score_replay(model, d, true_phase(sc, d.shape[0]), method,
                                    sc.pause_window(), RATE_HZ,
                                    cfg.filter_options.get(method)) for d in datas]
             mean = {k: float(np.mean([s[k] for s in scores])) for k in scores[0]}

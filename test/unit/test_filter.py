@@ -9,6 +9,9 @@ from dense_ekf import DenseEkf
 from bip_ros.core.synthetic import make_demos, sample_demo
 
 RATE = 30.0
+# the paper's filter (constant-velocity phase model everywhere): no still-hand rules
+# (bip_ros.core.stillness; their behaviour is tested in test_temporal.py)
+PAPER = {'stillness_false_alarm': 0.0}
 
 
 @pytest.fixture(scope='module')
@@ -26,7 +29,7 @@ def run(filt, y, rate=RATE):
 @pytest.mark.parametrize('joseph', [False, True])
 def test_fast_filter_matches_dense_reference_over_a_whole_interaction(synthetic, joseph):
     model, M = synthetic
-    cfg = FilterConfig(full_covariance=True, joseph=joseph, pending_limit=7)
+    cfg = FilterConfig(full_covariance=True, joseph=joseph, pending_limit=7, **PAPER)
     fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
     y, _ = sample_demo(110, np.array([1.3, 0.7]), M, np.random.default_rng(11))
     for k in range(y.shape[0]):
@@ -66,7 +69,7 @@ def test_known_phase_conditioning_recovers_the_controlled_trajectory(synthetic):
     a = np.array([1.4, 0.6])           # away from the prior mean amplitude of 1
     y, _ = sample_demo(T, a, M, np.random.default_rng(4), noise=0.0)
     # Known phase: tiny phase uncertainty, true phase velocity, no process noise.
-    filt = BipFilter(model, FilterConfig(phase_accel_noise=0.0))
+    filt = BipFilter(model, FilterConfig(phase_accel_noise=0.0, **PAPER))
     filt.reset(phase_velocity=RATE / (T - 1))
     filt._P_aa[:2, :2] = np.diag([1e-12, 1e-12])
     for k in range(T // 2):
@@ -86,7 +89,7 @@ def test_phase_tracks_truth_at_different_speeds(synthetic, speed):
     model, M = synthetic
     T = int(round(100 * speed))
     y, _ = sample_demo(T, np.array([1.1, 0.9]), M, np.random.default_rng(7))
-    filt = BipFilter(model)
+    filt = BipFilter(model, FilterConfig(**PAPER))
     errors = []
     for k in range(T):
         filt.assimilate(y[k, :2], 0.0 if k == 0 else 1.0 / RATE)
@@ -156,7 +159,7 @@ def test_bad_observations_are_refused_and_leave_the_state_untouched(synthetic):
 
 def test_rollout_by_time_step_maps_phase_to_time(synthetic):
     model, _ = synthetic
-    filt = BipFilter(model)
+    filt = BipFilter(model, FilterConfig(**PAPER))     # not waiting for the hand to move
     r = filt.rollout(time_step=0.1)
     assert r.phases[0] == 0.0 and r.phases[-1] == pytest.approx(1.0)
     np.testing.assert_allclose(np.diff(r.times), 0.1)

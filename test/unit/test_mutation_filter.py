@@ -179,7 +179,7 @@ def test_rollout_by_samples_spaces_phases_evenly_from_start_to_one(model, n):
 
 
 def test_rollout_lookahead_past_the_end_starts_at_one(model):
-    r = BipFilter(model).rollout(n_samples=3, lookahead_s=1e3)
+    r = BipFilter(model, FilterConfig(stillness_false_alarm=0.0)).rollout(n_samples=3, lookahead_s=1e3)
     np.testing.assert_array_equal(r.phases, [1.0, 1.0, 1.0])
 
 
@@ -194,7 +194,7 @@ def test_rollout_with_zero_phase_velocity_has_infinite_times_except_now(model):
 
 
 def test_rollout_by_time_step_stops_at_phase_one_exactly(model):
-    filt = BipFilter(model)
+    filt = BipFilter(model, FilterConfig(stillness_false_alarm=0.0))
     filt.reset(phase_velocity=0.5)
     np.testing.assert_array_equal(filt.rollout(time_step=0.5).phases, [0.0, 0.25, 0.5, 0.75, 1.0])
     np.testing.assert_array_equal(filt.rollout(time_step=0.5, lookahead_s=1.0).phases, [0.5, 0.75, 1.0])

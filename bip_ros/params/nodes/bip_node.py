@@ -67,10 +67,12 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       "model's (chosen by cross-validation at training; 1e-3 for an untuned model)", '1/s^3',
       -1.0, 10.0, dynamic=True),
     P('stillness_false_alarm', 'float', 1e-3, 'probability per observation that the still-hand '
-      'test takes a still hand for a moving one: the phase is held until the hand has moved '
-      "(then restarts at the demonstrations' onset phase) and runs at least at their mean "
-      'phase velocity once the hand rests after the reach (bip_ros.core.stillness); 0: the '
-      'constant-velocity model everywhere', '', 0.0, 0.5, read_only=True),
+      'test (chi-square on the demonstrations\' fit residual) takes a still hand for a moving '
+      'one. The phase is held until the hand has moved, the wait then aligned with the '
+      "demonstrations' rest before their reach; once the hand rests after the reach the "
+      "phase ends no later than the demonstrations' mean duration after the onset "
+      '(bip_ros.core.stillness). 0: the constant-velocity model everywhere', '', 0.0, 0.5,
+      read_only=True),
     P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise (1: the "
       "model's, chosen by cross-validation at training)", '', 1e-6, 1e6, dynamic=True),
     P('filter', 'str', 'ekf', 'filter kind: ekf (structured EKF) or ebip (ensemble BIP, '
