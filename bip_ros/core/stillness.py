@@ -163,8 +163,10 @@ def rest_regions(model: BipModel, false_alarm: float,
     its phase-0 value (the still-hand test), ``rest_phase`` the first after the last one at
     which it is still away from its phase-1 value, judged against :func:`final_spread` (the
     same chi-square quantile: where the prior hand is within the filter's own observation
-    noise of its end, the observation model cannot tell the phase from the end); with the rules off (``false_alarm`` 0) or a prior hand that never
-    moves or never arrives there is no rule: ``onset_phase`` 0, ``rest_phase`` inf.
+    noise of its end, the observation model cannot tell the phase from the end). With the
+    rules off (``false_alarm`` 0) there is no rule (``onset_phase`` 0, ``rest_phase`` inf); a
+    prior hand that never leaves its start has ``onset_phase`` 0, one that never comes to
+    rest ``rest_phase`` inf.
     """
     var = np.asarray(observation_scatter(model) if noise_var_data is None else noise_var_data,
                      float)

@@ -3,8 +3,9 @@
 
 The simulated training set of the sweep and the shipped model (12 trajectories x 3
 participants x 3 repetitions: the robot runs open loop, the human follows; ~30 s) and one new
-participant replaying two of the trajectories warped in time (``bip_ros.experiment.temporal``): a still partner, pauses before
-and in the middle of the reach, partners at half and twice the demonstrations' pace.
+participant replaying two of the trajectories warped in time (``bip_ros.experiment.temporal``):
+a still partner, pauses before and in the middle of the reach, partners at half and twice the
+demonstrations' pace.
 """
 from dataclasses import replace
 
