@@ -106,7 +106,7 @@ def test_format_1_models_still_load(demos, tmp_path):
 
 def test_update_records_the_predictive_log_likelihood(demos):
     m = train_tuned(demos, slice(0, 2), tuning=SMALL, n_basis=8)
-    f = BipFilter(m, FilterConfig(full_covariance=True))
+    f = BipFilter(m, FilterConfig(full_covariance=True, stillness_false_alarm=0.0))
     y = demos[0][0, :2]
     # the predictive density of y by brute force: h and S from the dense state
     mu, P = f.mean(), f.covariance()
