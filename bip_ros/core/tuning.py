@@ -107,7 +107,11 @@ def _with_noise(model: BipModel, resid: np.ndarray, groups: dict[str, list[int]]
 
 def _score_demo(model: BipModel, demo: np.ndarray, dt: float) -> tuple[float, float]:
     """``(ctl, summed loglik)`` of one held-out demonstration."""
-    filt = BipFilter(model, FilterConfig())
+    # the paper's constant-velocity filter: the noise is the EKF's, and the still-hand rules
+    # (bip_ros.core.stillness) act where the demonstrations rest, which a held-out
+    # demonstration at the demonstrators' own pace does not exercise; scoring them here moved
+    # the choice on the handwritten set to a noise that predicts its test split worse
+    filt = BipFilter(model, FilterConfig(stillness_false_alarm=0.0))
     obs, ctl = model.observed_idx, model.controlled_idx
     z_ctl = model.to_scaled(demo[:, ctl], ctl)
     T = demo.shape[0]
