@@ -66,7 +66,8 @@ def _with_noise(model, std):
 def test_probabilities_match_a_direct_gaussian_computation(library, forgetting, std):
     lib, _ = library
     prior = (0.5, 0.3, 0.2)
-    fcfg = FilterConfig()
+    # the dense reference is the paper's filter: per-sample assimilation, no still-hand rules
+    fcfg = FilterConfig(stillness_false_alarm=0.0)
     rec = Recogniser(lib, fcfg, RecognitionConfig(forgetting=forgetting, prior=prior,
                                                   min_observations=10**6,
                                                   observation_std_m=std))
