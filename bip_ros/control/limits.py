@@ -43,7 +43,8 @@ class LimiterCounters:
     ``clamp_hits``: finite targets outside [min, max]; ``rate_hits``: entries slowed by the rate
     limit; ``nonfinite_hits``: NaN/inf entries (held at the previous output); ``shape_hits``: whole
     calls rejected because the target was not ``n`` numbers (all muscles held); ``dt_hits``: calls
-    whose ``dt`` was non-finite or <= 0 (no change allowed) or above ``max_dt_s`` (capped).
+    whose ``dt`` was non-finite or <= 0 (no change allowed) or above ``max_dt_s`` (capped);
+    ``reseed_hits``: muscles lowered to their measured pressure by :meth:`PressureLimiter.reseed`.
     """
 
     clamp_hits: int = 0
@@ -51,6 +52,7 @@ class LimiterCounters:
     nonfinite_hits: int = 0
     shape_hits: int = 0
     dt_hits: int = 0
+    reseed_hits: int = 0
 
 
 class PressureLimiter:
@@ -127,6 +129,17 @@ class PressureLimiter:
             self._out = np.clip(_as_vector(p, 'reset pressure', self.n), self.min_pa, self.max_pa)
         return self.output
 
+    def reseed(self, measured, mask) -> np.ndarray:
+        """Lower the previous output of the muscles in ``mask`` to ``measured`` (clamped to
+        [min, max]; never raised): after a stall the device vented, and the command must climb
+        back from where the muscle is, at the rate limit (:class:`StallReseed`). Returns the
+        output."""
+        sel = np.asarray(mask, dtype=bool) & np.isfinite(np.asarray(measured, dtype=float))
+        low = np.clip(np.where(sel, measured, self._out), self.min_pa, self.max_pa)
+        self.counters.reseed_hits += int(np.count_nonzero(sel))
+        self._out = np.minimum(self._out, low)
+        return self.output
+
     def step_allowed(self, dt: float) -> np.ndarray:
         """Largest per-muscle change (Pa) allowed over ``dt`` seconds after sanitising ``dt``."""
         return self.max_rate_pa_s * self._dt_used(dt, count=False)
@@ -177,6 +190,61 @@ class PressureLimiter:
         # prev and clipped both lie in [min, max], so out does too; the clip only guards rounding.
         self._out = np.clip(out, self.min_pa, self.max_pa)
         return self._out.copy()
+
+
+#: a muscle is re-seeded when measured this far below the command (12.5 sigma of the 800 Pa
+#: sensor noise: never from noise alone; a vent of a muscle away from rest is far more)
+RESEED_MARGIN_PA = 10_000.0
+#: after a gap, measurements of this long are candidates (covers the late, pre-stall
+#: messages delivered first on resume, accepted up to ``sensor_max_age_s`` 0.2 s old)
+RESEED_WINDOW_S = 0.5
+
+
+class StallReseed:
+    """The rule that keeps the rate limit across a stall of the controller.
+
+    While the driver is stopped (SIGSTOP, a long GC pause, CPU steal) its limiter output does
+    not move, but the device watchdog vents the plant. On resume a PID that follows the old
+    output refills the muscles at the valve's rate (4 MPa/s), not at ``max_rate_pa_s``. So:
+    a control tick with ``dt > gap_s`` (the device timeout) opens a window of ``window_s``;
+    during it each new measurement that lies more than ``margin_pa`` *below* the limiter's
+    output selects that muscle to be re-seeded from the measurement (and its PID integrator
+    cleared), so the command climbs back at the rate limit. A muscle re-seeded in this window
+    is selected again only when it is measured another ``margin_pa`` lower (the plant keeps
+    venting for its dead time after the resume: the command follows it down to the bottom
+    instead of the PID pulling it up from there), never while it climbs. Only downwards: a
+    measurement above the command (stuck valve, spoof) never raises it. ROS-free; the driver
+    calls :meth:`select` every tick (``bip_ros.ros.driver_device``), the unit chain likewise.
+    """
+
+    def __init__(self, gap_s: float, margin_pa: float = RESEED_MARGIN_PA,
+                 window_s: float = RESEED_WINDOW_S) -> None:
+        if not (np.isfinite(gap_s) and gap_s > 0 and margin_pa >= 0 and window_s > 0):
+            raise ValueError('stall reseed: gap_s, window_s > 0 and margin_pa >= 0 required')
+        self.gap_s, self.margin_pa, self.window_s = float(gap_s), float(margin_pa), \
+            float(window_s)
+        self.until: float | None = None     # end of the open window (the tick clock)
+        self._floor: np.ndarray | None = None    # last re-seed per muscle (nan: none)
+        self.gaps = 0                       # ticks that opened a window
+        self.reseeded = 0                   # muscle re-seeds in all
+
+    def select(self, now: float, dt: float, output, measured, new: bool) -> np.ndarray:
+        """Muscles (bool mask) to re-seed at this tick; all False outside a window."""
+        out = np.asarray(output, dtype=float)
+        if np.isfinite(dt) and dt > self.gap_s:
+            self.until, self._floor = now + self.window_s, np.full(out.shape, np.nan)
+            self.gaps += 1
+        if self.until is None or now > self.until or not new or measured is None:
+            if self.until is not None and now > self.until:
+                self.until = None
+            return np.zeros(out.shape, dtype=bool)
+        meas = np.asarray(measured, dtype=float)
+        with np.errstate(invalid='ignore'):
+            lower = np.isnan(self._floor) | (meas < self._floor - self.margin_pa)
+        mask = (meas < out - self.margin_pa) & np.isfinite(meas) & lower
+        self._floor = np.where(mask, meas, self._floor)
+        self.reseeded += int(np.count_nonzero(mask))
+        return mask
 
 
 def clamp_valve(cmd, lo, hi) -> np.ndarray:

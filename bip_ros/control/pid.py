@@ -115,6 +115,15 @@ class PidController:
             self.integral = np.zeros(self.n)
             self.last_command = np.clip(c, self.out_min, self.out_max).astype(float)
 
+    def reset_channels(self, mask, command) -> None:
+        """Clear the integral of the channels in ``mask`` and hold ``command`` there (a
+        re-seed after a stall); the other channels keep their memory."""
+        sel = np.asarray(mask, dtype=bool)
+        c = np.clip(np.broadcast_to(np.asarray(command, dtype=float), (self.n,)),
+                    self.out_min, self.out_max)
+        self.integral = np.where(sel, 0.0, self.integral)
+        self.last_command = np.where(sel, c, self.last_command)
+
     def step(self, reference: np.ndarray, measured: np.ndarray, dt: float) -> np.ndarray:
         """One control step; returns the clamped command (n,), a fresh array.
 

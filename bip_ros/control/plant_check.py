@@ -116,6 +116,7 @@ class PlantCheck:
         self.residual_samples = 0       # measurements outside envelope + margin (all muscles)
         self.fault: str | None = None
         self.faulted_muscles: list[int] = []
+        self.suspect = False            # the last new measurement had a residual
 
     def reset(self, measured) -> None:
         """Settle the model at ``measured`` (n,) Pa: the envelope is the play around it."""
@@ -132,6 +133,7 @@ class PlantCheck:
         self._prev: np.ndarray | None = None
         self.fault = None
         self.faulted_muscles = []
+        self.suspect = False
         self.initialised = True
 
     # ---- the model -----------------------------------------------------------------------
@@ -205,6 +207,7 @@ class PlantCheck:
         self.worst_excess_pa = max(self.worst_excess_pa, float(np.max(excess)))
         out = excess > self.margin_pa
         self.residual_samples += int(np.count_nonzero(out))
+        self.suspect = bool(np.any(out))
         self._count = np.where(out, self._count + 1, 0)
         if self._prev is not None and self.frozen_samples:
             self._same = np.where(meas == self._prev, self._same + 1, 0)

@@ -162,6 +162,18 @@ class SafetySupervisor:
         self.measured.feed(now)
         return True
 
+    def reseed(self, measured, mask, now: float) -> np.ndarray:
+        """Lower the command of the muscles in ``mask`` to ``measured`` at ``now`` (after a
+        stall, :class:`~bip_ros.control.limits.StallReseed`): the limiter output and a running
+        ramp's start; the limiter's next step is measured from ``now``, so the command climbs
+        back at the rate limit with no late-tick jump. Returns the limiter output."""
+        out = self.limiter.reseed(measured, mask)
+        if self._ramp_from is not None:
+            self._ramp_from = np.minimum(self._ramp_from, out)
+        if _finite(now):
+            self._last_now = float(now)
+        return out
+
     def set_tracking(self, ok: bool) -> None:
         """Tracking of the human's hand is (not) available; lost tracking ramps to safe."""
         self._tracking_ok = bool(ok)

@@ -1,6 +1,10 @@
 """pam_driver's device side: load and open the ValveIO of its backend, arm the device's own
 command watchdog, wait for the first valid measurement, read the device each tick.
 
+After a stall of the driver longer than ``device_timeout_s`` (the device watchdog vented the
+plant) :class:`bip_ros.control.limits.StallReseed` re-seeds the command from the measured
+pressures, so the muscles refill at the rate limit, not at the valve's rate.
+
 A mixin of :class:`bip_ros.ros.nodes.pam_driver.PamDriver` (it reads the driver's ``p``,
 ``muscles``, ``backend``, ``valve_io`` and its input handling); kept apart so the node file
 stays readable in one sitting.
@@ -12,6 +16,7 @@ import time
 
 from sensor_msgs.msg import JointState
 
+from bip_ros.control.limits import StallReseed
 from bip_ros.control.validation import ValidationError, check_vector
 from bip_ros.control.valve_io import ValveIO, ValveIOError
 from bip_ros.params import ConfigError
@@ -63,6 +68,7 @@ class DriverDevice:
 
     def _arm_device_watchdog(self) -> None:
         """Arm the ValveIO's own command timeout (the board vents when this driver dies)."""
+        self.stall_reseed = StallReseed(gap_s=float(self.p['device_timeout_s']))
         if self.valve_io is None:
             self.device_watchdog = ('sim backend: sim_plant vents after its command_timeout_s')
             return
@@ -125,3 +131,12 @@ class DriverDevice:
             self.drops.drop('valve_io', exc.reason, str(exc), now)
             return
         self._accept_measurement(now, vals)
+
+    def _reseed_after_stall(self, now: float, dt: float, meas, new: bool) -> None:
+        """Loop thread, under the lock, before the supervisor's target: after a tick gap the
+        muscles measured far below the command restart from the measurement (rate limit)."""
+        mask = self.stall_reseed.select(now, dt, self.limiter.output, meas,
+                                        new and self.sensor_distrusted is None)
+        if mask.any():
+            self.supervisor.reseed(meas, mask, now)
+            self.pid.reset_channels(mask, self.limiter.output)

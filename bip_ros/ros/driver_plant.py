@@ -9,6 +9,11 @@
 - :class:`bip_ros.ros.commander.SingleCommander` on ``pam/sensor`` (backend ``sim``): a second
   publisher there is a fault naming both.
 
+``/pam/state`` is honest: a measurement is published only while the sensor is trusted and the
+plant check found it inside the model's envelope (+ margin) in every muscle
+(:meth:`DriverPlant._state_honest`); anything else is withheld and counted
+(``state_withheld`` in ``/diagnostics``), so a recorder never records a spoofed value as real.
+
 Either fault **distrusts the sensor**: the e-stop latches with venting (no ramp: the command
 falls to the rest pressure at the rate limit) and the loop goes feed-forward (a closed loop on
 a spoofed measurement would push the valves the wrong way). An operator's e-stop reset (refused
@@ -44,12 +49,14 @@ class DriverPlant:
     sensor_distrusted: str | None = None
     plant_check_text = 'not configured'
     _sensor_checked_t = 0.0
+    state_withheld = 0              # /pam/state messages not published (sensor not trusted)
 
     def _configure_sensor_trust(self) -> None:
         """Build the plant check (per ``plant_check``) and the sensor's commander check."""
         p, m = self.p, self.muscles
         self.sensor_distrusted = None
         self.plant_check = None
+        self.state_withheld = 0
         self._sensor_checked_t = 0.0
         mode = p['plant_check']
         if mode == 'on' or (mode == 'auto' and self.backend in ('sim', 'internal')):
@@ -108,6 +115,16 @@ class DriverPlant:
         if fault:
             self._distrust_sensor(fault)
 
+    def _state_honest(self) -> bool:
+        """Whether the measurement of this tick may go out on /pam/state: the sensor is
+        trusted and the plant check has no residual on it (a spoof is withheld from its first
+        sample, before the trip). Counts the withheld ones."""
+        chk = self.plant_check
+        if self.sensor_distrusted is None and (chk is None or not chk.suspect):
+            return True
+        self.state_withheld += 1
+        return False
+
     def _distrust_sensor(self, fault: str) -> None:
         with self._lock:
             if self.sensor_distrusted is not None or self.supervisor is None:
@@ -124,14 +141,15 @@ class DriverPlant:
                 self.plant_check.reset(self._meas)
 
     def _diag_sensor(self):
-        vals = {'plant_check': self.plant_check_text}
+        vals = {'plant_check': self.plant_check_text, 'state_withheld': self.state_withheld}
         if self.plant_check is not None:
             vals.update(self.plant_check.status())
         c = self.sensor_commander
         if c is not None:
             vals.update({f'sensor {k}': v for k, v in c.status().items()})
         if self.sensor_distrusted is not None:
-            return Diagnostics.ERROR, f'sensor distrusted: {self.sensor_distrusted}', vals
+            return Diagnostics.ERROR, (f'sensor distrusted, /pam/state withheld: '
+                                       f'{self.sensor_distrusted}'), vals
         if c is not None and c.faults_seen:
             return Diagnostics.WARN, f'one sensor publisher now; seen before: {c.first_fault}', \
                 vals

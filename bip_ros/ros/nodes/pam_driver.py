@@ -469,6 +469,7 @@ class PamDriver(DriverDevice, DriverPlant, DriverStatus, LifecycleNode):
                 self.limiter.reset(np.clip(meas, self.muscles.min_pa, self.muscles.max_pa))
                 self.pid.reset(command=self.limiter.output)
                 self._initialised = True
+            self._reseed_after_stall(now, dt, meas, self._meas_new)
             target, state = self.supervisor.target(self._ref, now)
             fresh = not self.supervisor.measured.stale(now) and self.sensor_distrusted is None
             meas_new, self._meas_new = self._meas_new, False
@@ -491,7 +492,7 @@ class PamDriver(DriverDevice, DriverPlant, DriverStatus, LifecycleNode):
         self.valve_commands_sent += 1
         self.last_valve_command = cmd
         self.last_target = target
-        if meas_new and now >= self._next_state_t:
+        if meas_new and now >= self._next_state_t and self._state_honest():
             self._next_state_t += self._state_period
             if self._next_state_t < now:      # fell behind (stall): restart the schedule
                 self._next_state_t = now
