@@ -6,7 +6,11 @@ muscle(s); a second publisher on ``/pam/sensor`` latches the driver's e-stop and
 The spoofer / stuck valve is a relay in the test node between sim_plant and the driver (the
 only publisher on the relayed topic, so the one-commander rule does not see it): sim_plant's
 ``pam/sensor`` (and ``pam/valve_command``) are remapped to ``pam/sensor_raw``
-(``pam/valve_raw``)."""
+(``pam/valve_raw``).
+
+Also: /pam/state is withheld while the sensor is not trusted (no spoofed value goes out), and
+after a stall of the driver's control thread the muscles refill at the rate limit (the
+re-seed of docs/SAFETY.md)."""
 from __future__ import annotations
 
 import threading
@@ -24,7 +28,7 @@ from std_srvs.srv import Trigger
 
 from bip_ros.control.watchdog import SafetyState
 from bip_ros.params import MuscleSet
-from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
+from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp, stamp_to_sec
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.nodes.pam_driver import PamDriver
 from bip_ros.ros.nodes.sim_plant import SimPlant
@@ -60,13 +64,17 @@ class SensorBench(NodeRig):
             self.node.create_subscription(JointState, '/pam/valve_command', self._relay_valve,
                                           COMMAND_QOS)
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
+        self.states: list[tuple] = []       # (receive time, /pam/state values)
+        self.node.create_subscription(JointState, '/pam/state', lambda msg: self.states.append(
+            (time.monotonic(), np.asarray(msg.position, float))), SENSOR_QOS)
+        self.stall_s = 0.0                  # > 0: the driver's next tick stalls this long
+        self.sensor_rows: list[tuple] = []  # (sim_plant's stamp, measured) as relayed
         self.driver = self.add(PamDriver(parameter_overrides=[
             Parameter('autostart', value=False), Parameter('backend', value='sim'),
             Parameter('recover_hold_s', value=0.2), Parameter('ramp_time_s', value=0.5),
             Parameter('operator_token_path', value=str(token_path))]))
         self.rows: list[tuple] = []
-        self.driver.tick_hook = lambda now, target, cmd, state: self.rows.append(
-            (now, self.plant.plant.true_pressure, self.driver._meas, state))
+        self.driver.tick_hook = self._hook
         done = []
         thread = threading.Thread(target=lambda: done.append(self.driver.trigger_configure()))
         thread.start()                      # configure waits for a /pam/sensor: keep spinning
@@ -75,7 +83,14 @@ class SensorBench(NodeRig):
         assert done == [SUCCESS], self.driver.transition_error
         assert self.driver.trigger_activate() == SUCCESS
 
+    def _hook(self, now, target, cmd, state):
+        self.rows.append((now, self.plant.plant.true_pressure, self.driver._meas, state))
+        if self.stall_s > 0.0:              # the control thread stalls (GC pause, steal)
+            stall, self.stall_s = self.stall_s, 0.0
+            time.sleep(stall)
+
     def _relay_sensor(self, msg):
+        self.sensor_rows.append((stamp_to_sec(msg.header.stamp), np.asarray(msg.position, float)))
         if self.spoof is not None:
             msg.position = [float(v) for v in self.spoof(np.asarray(msg.position, float))]
         self.sensor_pub.publish(msg)
@@ -123,7 +138,7 @@ def test_a_sensor_spoofed_at_zero_latches_the_estop_vents_and_names_the_muscles(
     assert bench.follow(M.max_pa), (d._diag_safety()[1], d._diag_sensor()[1])
     assert _settled(bench, M.max_pa)
     assert d.sensor_distrusted is None and d._diag_sensor()[0] == Diagnostics.OK
-    n0 = len(bench.rows)
+    n0, s0 = len(bench.rows), len(bench.states)
     t0 = time.monotonic()
     bench.spoof = lambda v: np.zeros_like(v)
     assert bench.publish(M.max_pa, 3.0, until=lambda: d.sensor_distrusted is not None)
@@ -145,6 +160,24 @@ def test_a_sensor_spoofed_at_zero_latches_the_estop_vents_and_names_the_muscles(
     assert excess <= 1e-6                      # before: +31 kPa in every muscle, undetected
     assert level == Diagnostics.ERROR and M.names[0] in text and '27 muscle(s)' in text
     assert d._diag_safety()[0] == Diagnostics.ERROR
+    # /pam/state is honest: published before, no spoofed value ever, nothing while distrusted
+    assert s0 > 0
+    after = bench.states[s0:]
+    spoofed = [v for _, v in after if np.any(v < 50e3)]
+    t_trip = t0 + trip
+    late = [t for t, _ in after if t > t_trip + 0.2]
+    print(f'/pam/state after the spoof: {len(after)} messages ({len(spoofed)} spoofed, '
+          f'{len(late)} later than 0.2 s after the trip); withheld {vals["state_withheld"]}')
+    # a loop tick longer than device_timeout_s (CPU steal) widens the plant model's envelope
+    # to the rest pressure (docs/SAFETY.md, driver stalls): a spoof at 0 Pa is then inside it
+    # for a while, undetectable, and goes out until the check trips. Without such a gap: none.
+    ticks = np.array([r[0] for r in rows])
+    widened = ticks[(np.diff(ticks, prepend=ticks[0]) > d.p['device_timeout_s'])
+                    & (ticks <= t_trip)]
+    print(f'loop gaps > device_timeout_s before the trip: {widened.size}')
+    if widened.size == 0:
+        assert not spoofed                      # before: every message after the spoof
+    assert not late and vals['state_withheld'] > 0 and '/pam/state withheld' in text
 
 
 @pytest.mark.parametrize('bench', [{'valve_relay': True}], indirect=True)
@@ -226,3 +259,49 @@ def test_a_second_valve_command_publisher_vents_sim_plant_and_is_named(make_rig)
     bad = None
     assert command(M.max_pa, 5.0, until=lambda: plant.commander.fault is None)
     assert plant._diag_commander()[0] == Diagnostics.WARN          # "seen before"
+
+
+def _rise_ratio(rows, window_s: float = 0.05) -> float:
+    """Largest rise of the measured pressure over ``window_s`` of sim_plant's stamps, as a
+    multiple of each muscle's rate limit."""
+    t = np.array([r[0] for r in rows])
+    meas = np.array([r[1] for r in rows])
+    j = np.searchsorted(t, t + window_s)
+    k = j < t.size
+    slope = (meas[j[k]] - meas[k]) / (t[j[k]] - t[k])[:, None]
+    return float(np.max(slope / M.max_rate_pa_s))
+
+
+def test_after_a_stall_of_the_control_thread_the_muscles_refill_at_the_rate_limit(bench):
+    """A 0.6 s stall of the driver's loop thread (the executor, sim_plant, keeps running, so
+    sim_plant's command_timeout_s vents the plant): afterwards the measured pressure, against
+    sim_plant's own stamps, rises at most 2.5 x the rate limit over any 50 ms. Justification:
+    an ordinary rate-limited step rises up to 1.45 x (the PID leads the ramp;
+    test/unit/test_safety_stall.py); the 800 Pa sensor noise adds at most 6 sigma * sqrt(2) /
+    50 ms = 0.14 x; sim_plant stamps a sample after its step, a few ms late when its thread
+    waits for the GIL on a loaded machine (10 ms on 50 ms: x 1.2), so 1.45 * 1.2 + 0.14 = 1.9
+    with room left. Before the re-seed: 4 x (the plant's 4 MPa/s fill limit; measured 3.9 to
+    4.6 x here with the re-seed disabled)."""
+    d = bench.driver
+    target = M.rest_pa + 0.5 * (M.max_pa - M.rest_pa)
+    assert bench.follow(M.rest_pa) and _settled(bench, M.rest_pa)
+    s_step = len(bench.sensor_rows)
+    assert bench.follow(target) and _settled(bench, target)      # an ordinary step
+    step_ratio = _rise_ratio(bench.sensor_rows[s_step:])
+    n0, s0 = len(bench.rows), len(bench.sensor_rows)
+    bench.stall_s = 0.6
+    bench.publish(target, 0.3, until=lambda: bench.stall_s == 0.0)
+    ok = bench.publish(target, 6.0, until=lambda: len(bench.rows) > n0 + 3 and np.all(
+        np.abs(bench.plant.plant.true_pressure - target) < 15e3))
+    bench.publish(target, 0.3)
+    stalled = float(np.diff([r[0] for r in bench.rows[n0:]]).max())
+    rows = bench.sensor_rows[s0:]
+    vented = float(np.max(target - np.min([r[1] for r in rows], axis=0)))
+    ratio = _rise_ratio(rows)
+    print(f'\ncontrol thread stalled {stalled:.2f} s (plant vented by {vented / 1e3:.0f} kPa): '
+          f'worst rise {ratio:.2f} x the rate limit over 50 ms (an ordinary step rest -> '
+          f'target here: {step_ratio:.2f} x); back within 15 kPa: {ok}; '
+          f're-seeds {d.stall_reseed.reseeded}')
+    assert vented > 50e3, 'the stall did not vent: nothing tested'
+    assert ok and ratio <= 2.5
+    assert d.sensor_distrusted is None and not d.supervisor.estop_latched
