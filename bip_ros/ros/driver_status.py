@@ -61,7 +61,8 @@ class DriverStatus:
             vals = {'state': state.value, 'faults': '; '.join(faults) or 'none',
                     'clamp_hits': c.clamp_hits, 'rate_hits': c.rate_hits,
                     'nonfinite_hits': c.nonfinite_hits, 'shape_hits': c.shape_hits,
-                    'dt_hits': c.dt_hits, 'time_to_safe_bound_s': self.time_to_safe_bound_s(),
+                    'dt_hits': c.dt_hits, 'reseed_hits': c.reseed_hits,
+                    'time_to_safe_bound_s': self.time_to_safe_bound_s(),
                     'state_for_s': round(held, 3), 'reference_link': self.reference_link,
                     'resubscribed': self.resubscribed}
         level = {SafetyState.OK: Diagnostics.OK, SafetyState.ESTOP: Diagnostics.ERROR}.get(
