@@ -82,7 +82,9 @@ def main() -> None:
     ap.add_argument('--seed', type=int, default=100, help='seed of the new participants')
     ap.add_argument('--forgetting', default='1.0,0.9',
                     help='forgetting factors (comma separated; the first is the reported one)')
-    ap.add_argument('--commit', default='0.999999,0.99,0.9999',
+    ap.add_argument('--evidence', default='reach', choices=('reach', 'filter'),
+                    help='what the primitive probabilities weigh (core.recognition)')
+    ap.add_argument('--commit', default='0.999,0.99,0.9999,0.999999',
                     help='commit probabilities (comma separated; the first is reported)')
     ap.add_argument('--min-observations', type=int, default=5,
                     help='observations before a commit')
@@ -101,12 +103,12 @@ def main() -> None:
 
     lib = PrimitiveLibrary.load(args.model)
     print(f'# {args.model}: primitives {", ".join(lib.names)}; {args.partners} new partners '
-          f'(seed {args.seed}) x 3 speeds x {args.repetitions}')
+          f'(seed {args.seed}) x 3 speeds x {args.repetitions}; evidence {args.evidence}')
     first = None
     commits = [float(v) for v in args.commit.split(',') if v]
     for lam in [float(v) for v in args.forgetting.split(',') if v]:
         # run without commits, then read every threshold off the same probabilities
-        rec = Recogniser(lib, config=RecognitionConfig(forgetting=lam,
+        rec = Recogniser(lib, config=RecognitionConfig(forgetting=lam, evidence=args.evidence,
                                                        min_observations=10**9))
         raw = held_out_trials(rec, seed=args.seed, n_partners=args.partners,
                               n_repetitions=args.repetitions)

@@ -51,6 +51,7 @@ import numpy as np
 from .filter import BipFilter, FilterConfig
 from .library import PrimitiveLibrary
 from .model import BipModel
+from .reach import ReachConfig, ReachLikelihood
 
 __all__ = ['RecognitionConfig', 'Recogniser']
 
@@ -60,10 +61,14 @@ class RecognitionConfig:
     """Prior, forgetting and commit rule of the recogniser (module doc)."""
 
     forgetting: float = 1.0              # lambda in (0, 1] (module doc)
-    commit_probability: float = 0.999999  # commit when a primitive's probability reaches this
+    commit_probability: float = 0.999  # commit when a primitive's probability reaches this
     min_observations: int = 5            # ... and at least this many observations were seen
     prior: tuple[float, ...] | None = None   # per primitive (normalised); None: uniform
     observation_std_m: float | None = 0.01   # likelihood noise (data units); None: each model's
+    evidence: str = 'reach'              # 'reach': shape of the path (core.reach); 'filter'
+    reach: ReachConfig = ReachConfig()   # the reach likelihood's noise and progress grid
+    start_samples: int = 3               # 'reach': y0 is the mean of the first samples
+    smoothing_samples: int = 5           # 'reach': y is the mean of the last samples
 
     def validate(self, n: int | None = None) -> None:
         if not (0.0 < self.forgetting <= 1.0):
@@ -75,6 +80,11 @@ class RecognitionConfig:
             raise ValueError('observation_std_m must be > 0 (or None)')
         if int(self.min_observations) < 1:
             raise ValueError('min_observations must be >= 1')
+        if self.evidence not in ('reach', 'filter'):
+            raise ValueError(f"evidence must be 'reach' or 'filter', got {self.evidence!r}")
+        if int(self.start_samples) < 1 or int(self.smoothing_samples) < 1:
+            raise ValueError('start_samples and smoothing_samples must be >= 1')
+        self.reach.validate()
         if self.prior is not None:
             p = np.asarray(self.prior, float)
             if p.ndim != 1 or not np.all(np.isfinite(p)) or np.any(p <= 0):
@@ -109,6 +119,8 @@ class Recogniser:
         # log of the Jacobian from each primitive's scaled observation to data units
         self._log_jac = np.array([-float(np.log(m.scale[m.observed_idx]).sum())
                                   for m in library.models])
+        self._reach = (ReachLikelihood.from_models(library.models, self.config.reach)
+                       if self.config.evidence == 'reach' else None)
         prior = (np.ones(n) if self.config.prior is None
                  else np.asarray(self.config.prior, float))
         self.log_prior = np.log(prior / prior.sum())
@@ -225,10 +237,23 @@ class Recogniser:
             ll[k] = f.last_log_likelihood + self._log_jac[k]
         self._seen.append((y, self._carry_dt + dt))
         self._carry_dt = 0.0
-        lam = self.config.forgetting
-        self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
+        if self._reach is not None:
+            self.scores = self.log_prior + self._reach_log_likelihood()
+        else:
+            lam = self.config.forgetting
+            self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
         self.n_observations += 1
         return self._maybe_commit()
+
+    def _reach_log_likelihood(self) -> np.ndarray:
+        """Snapshot evidence of the path so far (``core.reach``): the mean of the last
+        ``smoothing_samples`` samples against the mean of the first ``start_samples``."""
+        ys = [y for y, _ in self._seen]
+        n0 = min(int(self.config.start_samples), len(ys))
+        y0 = np.mean(ys[:n0], axis=0)
+        y = np.mean(ys[max(n0, len(ys) - int(self.config.smoothing_samples)):] or ys[-1:],
+                    axis=0)
+        return self._reach.log_likelihood(y, y0)
 
     def _maybe_commit(self) -> int | None:
         if self.n_observations < int(self.config.min_observations):

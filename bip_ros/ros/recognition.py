@@ -40,10 +40,12 @@ def load_filter(path: Path, params: dict, kind: str, cfg: dict, muscle_names: li
     if kind != 'ekf':
         raise ModelError(f'a model with several primitives runs the ekf filter, not {kind}')
     from bip_ros.core.filters import filter_config
+    from bip_ros.core.reach import ReachConfig
+    std = float(params['recognition_std_m'])
     rec = Recogniser(lib, filter_config('ekf', **cfg), RecognitionConfig(
         forgetting=float(params['recognition_forgetting']),
         commit_probability=float(params['commit_probability']),
-        observation_std_m=float(params['recognition_std_m'])))
+        observation_std_m=std, reach=ReachConfig(observation_std_m=std)))
     return lib.first, rec
 
 

@@ -68,7 +68,7 @@ def test_probabilities_match_a_direct_gaussian_computation(library, forgetting, 
     prior = (0.5, 0.3, 0.2)
     fcfg = FilterConfig()
     rec = Recogniser(lib, fcfg, RecognitionConfig(forgetting=forgetting, prior=prior,
-                                                  min_observations=10**6,
+                                                  evidence='filter', min_observations=10**6,
                                                   observation_std_m=std))
     denses = [DenseEkf(m if std is None else _with_noise(m, std), fcfg) for m in lib.models]
     y = _fresh(library, 'bow')[:40]
@@ -95,7 +95,8 @@ def test_probabilities_match_a_direct_gaussian_computation(library, forgetting, 
 @pytest.mark.parametrize('name', list(SHIFTS))
 def test_commits_to_the_primitive_that_is_performed_then_resets(library, name):
     lib, _ = library
-    rec = Recogniser(lib, config=RecognitionConfig(forgetting=0.9, commit_probability=0.99))
+    rec = Recogniser(lib, config=RecognitionConfig(forgetting=0.9, commit_probability=0.99,
+                                                   evidence='filter'))
     y = _fresh(library, name, seed=21)
     committed_at = None
     for t in range(y.shape[0]):
@@ -121,8 +122,10 @@ def test_commits_to_the_primitive_that_is_performed_then_resets(library, name):
 
 def test_forgetting_discounts_old_evidence_geometrically(library):
     lib, _ = library
-    exact = Recogniser(lib, config=RecognitionConfig(forgetting=1.0, min_observations=10**6))
-    forget = Recogniser(lib, config=RecognitionConfig(forgetting=0.5, min_observations=10**6))
+    exact = Recogniser(lib, config=RecognitionConfig(forgetting=1.0, min_observations=10**6,
+                                                     evidence='filter'))
+    forget = Recogniser(lib, config=RecognitionConfig(forgetting=0.5, min_observations=10**6,
+                                                      evidence='filter'))
     y = _fresh(library, 'wave')[:30]
     lls = []
     for t in range(y.shape[0]):

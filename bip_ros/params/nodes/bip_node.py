@@ -78,13 +78,14 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       '< 1 ms per update + trajectory, bench/filter_speed.py)', '', 2, 100000, read_only=True),
     P('seed', 'int', 0, 'eBIP random seed: the same seed replays identically (filter: ebip)',
       '', 0, 2 ** 31 - 1, read_only=True),
-    P('commit_probability', 'float', 0.999999, 'a model with several primitives: commit to one '
+    P('commit_probability', 'float', 0.999, 'a model with several primitives: commit to one '
       'when its probability reaches this (bip_ros.core.recognition); the robot holds rest '
       'until then', '', 0.51, 1.0, read_only=True),
     P('recognition_forgetting', 'float', 1.0, 'forgetting factor of the primitive '
-      'probabilities (1: exact posterior; bench/recognition.py)', '', 0.01, 1.0,
+      'probabilities of the filter evidence (unused by the default reach evidence; '
+      'bench/recognition.py)', '', 0.01, 1.0,
       read_only=True),
-    P('recognition_std_m', 'float', 0.01, 'observation noise of the recognition likelihoods, '
-      'common to every primitive', 'm', 1e-4, 1.0, read_only=True),
+    P('recognition_std_m', 'float', 0.01, 'observation noise of the recognition likelihoods '
+      '(bip_ros.core.reach), common to every primitive', 'm', 1e-4, 1.0, read_only=True),
 ), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
     lifecycle=True)
