@@ -30,6 +30,12 @@ mixture ``(1 - w) straight + w demonstrated`` (``demo_path_weight``): a path tha
 primitive's straight line or demonstrated path explains is evidence for it; the first,
 forward movement every demonstration shares is not.
 
+**Arrival.** A reach ends when the hand stops: once the caller reports the hand *arrived*
+(moved away from ``y0`` and still again), both hypotheses keep only their ends, progress
+``rho >= arrived_progress`` and the phases where the primitive's mean displacement has
+covered ``arrived_progress`` of its final length. A stopped hand on the way of another
+primitive's demonstrated path (where it would still be moving) is then no evidence for it.
+
 **Evidence.** Successive samples of one reach are not independent views of the primitive
 (they are one path), so the score is the log-likelihood of the *current* displacement only
 (a snapshot), not a sum over samples: ``log P(k | y0, y_t) = log pi_k + log p_k(y_t | y0) +
@@ -56,8 +62,9 @@ class ReachConfig:
     goal_std_m: float = 0.02             # tau: partners' end points and bend beyond the prior
     rho_max: float = 1.15                # progress grid [0, rho_max]
     n_rho: int = 47                      # grid points
-    demo_path_weight: float = 0.5        # w: weight of the demonstrated-path hypothesis
+    demo_path_weight: float = 0.25       # w: weight of the demonstrated-path hypothesis
     n_phase: int = 41                    # its phase grid over [0, 1]
+    arrived_progress: float = 0.9        # an arrived hand is at least this far along
 
     def validate(self) -> None:
         if not (self.observation_std_m > 0 and self.goal_std_m >= 0):
@@ -128,6 +135,8 @@ class ReachLikelihood:
             c = np.array([p[1] for p in paths]) \
                 + 2 * self.config.observation_std_m ** 2 * np.eye(d)   # (K, P, D, D)
             self._paths = (m, np.linalg.inv(c), np.linalg.slogdet(c)[1])
+            length = np.linalg.norm(m, axis=2)                         # (K, P)
+            self._path_end = length >= self.config.arrived_progress * length[:, -1:]
 
     @classmethod
     def from_models(cls, models: Sequence[BipModel], config: ReachConfig | None = None
@@ -138,8 +147,10 @@ class ReachLikelihood:
         paths = [displacement_prior(m, phases) for m in models]
         return cls([p[0] for p in prior], [p[1] for p in prior], config, paths)
 
-    def log_likelihood(self, y: np.ndarray, y0: np.ndarray) -> np.ndarray:
-        """``(K,)`` log density of the hand at ``y`` after a start at ``y0`` (data units)."""
+    def log_likelihood(self, y: np.ndarray, y0: np.ndarray, arrived: bool = False
+                       ) -> np.ndarray:
+        """``(K,)`` log density of the hand at ``y`` after a start at ``y0`` (data units);
+        ``arrived``: the hand has stopped at the end of its reach (module doc)."""
         y = np.asarray(y, float).reshape(-1)
         y0 = np.asarray(y0, float).reshape(-1)
         # in each primitive's eigenbasis: displacement and the way to its mean end point
@@ -149,14 +160,22 @@ class ReachLikelihood:
         var = r ** 2 * self._vals[None] + self.config.observation_std_m ** 2  # (R, K, D)
         res = delta[None] - r * way[None]                                 # (R, K, D)
         ll = -0.5 * (res ** 2 / var + np.log(2.0 * np.pi * var)).sum(-1)  # (R, K)
-        straight = _logsumexp0(ll) + self._log_w
+        if arrived:
+            keep = self.rho >= self.config.arrived_progress
+            straight = _logsumexp0(ll[keep]) - np.log(keep.sum())
+        else:
+            straight = _logsumexp0(ll) + self._log_w
         if self._paths is None:
             return straight
         m, inv, logdet = self._paths
         res = (y - y0)[None, None] - m                                    # (K, P, D)
         maha = np.einsum('kpi,kpij,kpj->kp', res, inv, res)
         lp = -0.5 * (maha + logdet + y.size * np.log(2.0 * np.pi))        # (K, P)
-        demo = _logsumexp0(lp.T) - np.log(lp.shape[1])
+        if arrived:
+            lp = np.where(self._path_end, lp, -np.inf)
+            demo = _logsumexp0(lp.T) - np.log(self._path_end.sum(1))
+        else:
+            demo = _logsumexp0(lp.T) - np.log(lp.shape[1])
         w = self.config.demo_path_weight
         both = np.stack([straight + np.log1p(-w) if w < 1 else np.full_like(straight, -np.inf),
                          demo + np.log(w)])

@@ -69,6 +69,8 @@ class RecognitionConfig:
     reach: ReachConfig = ReachConfig()   # the reach likelihood's noise and progress grid
     start_samples: int = 3               # 'reach': y0 is the mean of the first samples
     smoothing_samples: int = 5           # 'reach': y is the mean of the last samples
+    arrived_speed_mps: float = 0.08      # 'reach': slower than this over the smoothing window ...
+    arrived_distance_m: float = 0.1      # ... this far from y0: the hand arrived (core.reach)
 
     def validate(self, n: int | None = None) -> None:
         if not (0.0 < self.forgetting <= 1.0):
@@ -248,12 +250,17 @@ class Recogniser:
     def _reach_log_likelihood(self) -> np.ndarray:
         """Snapshot evidence of the path so far (``core.reach``): the mean of the last
         ``smoothing_samples`` samples against the mean of the first ``start_samples``."""
+        c = self.config
         ys = [y for y, _ in self._seen]
-        n0 = min(int(self.config.start_samples), len(ys))
+        n0 = min(int(c.start_samples), len(ys))
         y0 = np.mean(ys[:n0], axis=0)
-        y = np.mean(ys[max(n0, len(ys) - int(self.config.smoothing_samples)):] or ys[-1:],
-                    axis=0)
-        return self._reach.log_likelihood(y, y0)
+        window = ys[max(n0, len(ys) - int(c.smoothing_samples)):] or ys[-1:]
+        y = np.mean(window, axis=0)
+        span = sum(dt for _, dt in self._seen[len(ys) - len(window) + 1:])
+        arrived = (len(window) >= 2 and span > 0
+                   and float(np.linalg.norm(window[-1] - window[0])) < c.arrived_speed_mps * span
+                   and float(np.linalg.norm(y - y0)) > c.arrived_distance_m)
+        return self._reach.log_likelihood(y, y0, arrived)
 
     def _maybe_commit(self) -> int | None:
         if self.n_observations < int(self.config.min_observations):

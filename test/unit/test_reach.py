@@ -45,17 +45,59 @@ def library():
                                 for name, e in ENDS.items()})
 
 
-def _slow_log_likelihood(means, covs, cfg, y, y0):
+def _slow_log_likelihood(means, covs, cfg, y, y0, arrived=False):
     """Direct: a uniform mixture over the progress grid of full Gaussians (scipy)."""
     out = []
     for mu, S in zip(means, covs):
         terms = []
         for r in np.linspace(0.0, cfg.rho_max, cfg.n_rho):
+            if arrived and r < cfg.arrived_progress:
+                continue
             cov = r ** 2 * (S + cfg.goal_std_m ** 2 * np.eye(3)) \
                 + cfg.observation_std_m ** 2 * np.eye(3)
             terms.append(multivariate_normal(y0 + r * (mu - y0), cov).logpdf(y))
-        out.append(logsumexp(terms) - np.log(cfg.n_rho))
+        out.append(logsumexp(terms) - np.log(len(terms)))
     return np.array(out)
+
+
+def _slow_demo_log_likelihood(models, cfg, y, y0, arrived=False):
+    """Direct: the demonstrated-path hypothesis from sampled prior weights' phase grid."""
+    out = []
+    for m in models:
+        obs = list(m.observed_idx)
+        terms, lengths = [], []
+        for ph in np.linspace(0.0, 1.0, cfg.n_phase):
+            G = np.zeros((3, m.n_weights))
+            for r, d in enumerate(obs):
+                sl = m.weight_slices()[d]
+                G[r, sl] = (m.bases[d].values(np.array([ph])).reshape(-1)
+                            - m.bases[d].values(np.array([0.0])).reshape(-1))
+            S = np.diag(m.scale[obs])
+            mean = S @ G @ m.mean_w
+            cov = S @ G @ m.cov_w @ G.T @ S + 2 * cfg.observation_std_m ** 2 * np.eye(3)
+            terms.append(multivariate_normal(mean, cov).logpdf(y - y0))
+            lengths.append(np.linalg.norm(mean))
+        terms, lengths = np.array(terms), np.array(lengths)
+        if arrived:
+            terms = terms[lengths >= cfg.arrived_progress * lengths[-1]]
+        out.append(logsumexp(terms) - np.log(terms.size))
+    return np.array(out)
+
+
+@pytest.mark.parametrize('arrived', [False, True])
+def test_library_likelihood_mixes_straight_and_demonstrated_paths(library, arrived):
+    cfg = ReachConfig(n_rho=11, n_phase=9, demo_path_weight=0.3)
+    lik = ReachLikelihood.from_models(library.models, cfg)
+    ends = [end_point_prior(m) for m in library.models]
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        y0 = START + 0.02 * rng.normal(size=3)
+        y = ENDS['mid'] + 0.05 * rng.normal(size=3)
+        straight = _slow_log_likelihood([e[0] for e in ends], [e[1] for e in ends], cfg, y, y0,
+                                        arrived)
+        demo = _slow_demo_log_likelihood(library.models, cfg, y, y0, arrived)
+        want = np.logaddexp(np.log(0.7) + straight, np.log(0.3) + demo)
+        np.testing.assert_allclose(lik.log_likelihood(y, y0, arrived), want, rtol=1e-8)
 
 
 def test_log_likelihood_matches_a_direct_gaussian_mixture():
@@ -119,8 +161,13 @@ def test_recogniser_reach_evidence_is_the_snapshot_of_the_smoothed_path(library)
     for t in range(y.shape[0]):
         rec.assimilate(y[t], 1.0 / RATE)
         y0 = y[:min(3, t + 1)].mean(0)
-        yy = y[max(3, t - 3):t + 1].mean(0) if t >= 3 else y[t]
-        s = np.log(np.array(cfg.prior)) + lik.log_likelihood(yy, y0)
+        win = y[max(3, t - 3):t + 1] if t >= 3 else y[t:t + 1]
+        yy = win.mean(0)
+        # arrived: moved > 10 cm and slower than 8 cm/s over the window
+        arrived = (len(win) >= 2 and np.linalg.norm(yy - y0) > cfg.arrived_distance_m
+                   and np.linalg.norm(win[-1] - win[0]) * RATE / (len(win) - 1)
+                   < cfg.arrived_speed_mps)
+        s = np.log(np.array(cfg.prior)) + lik.log_likelihood(yy, y0, arrived)
         want = np.exp(s - s.max())
         np.testing.assert_allclose(rec.probabilities, want / want.sum(), rtol=1e-9, atol=1e-15)
 
