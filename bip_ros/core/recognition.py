@@ -1,11 +1,28 @@
 """Which primitive is the partner starting? One filter per primitive, weighed by evidence.
 
-Every observation goes to every primitive's :class:`~bip_ros.core.filter.BipFilter`. Each
-filter's observation predictive likelihood ``p_k(y_t | y_<t)`` (the Gaussian of its innovation,
-``BipFilter.last_log_likelihood``) is converted to data units (the filters work on each
-primitive's own standardised DoFs, so ``- sum(log scale_obs)`` is added; without it the
-primitives' likelihoods would not be comparable) and accumulated with a forgetting factor
-``lambda`` towards the prior ``pi``::
+**Evidence ``'reach'`` (the default): the shape of the hand path.** The probabilities are
+``P(k | y) = softmax_k(log pi_k + log p_k(y_t | y0))``, the snapshot reach likelihood of
+:mod:`bip_ros.core.reach` (goal-directed straight reach or the primitive's demonstrated path,
+both with the progress / phase marginalised, so neither the onset nor the speed of the reach
+count): ``y0`` is the mean of the first ``start_samples`` observations of the interaction
+(the still hand before the reach), ``y_t`` the mean of the last ``smoothing_samples``; the
+hand has *arrived* when ``y_t`` is over ``arrived_distance_m`` from ``y0`` and moved slower
+than ``arrived_speed_mps`` over the window. The filter evidence below ranked the primitives
+by when each expects the onset (the demonstrations are partners following a robot ramp,
+the test partners lead at their own pace): on 90 new leading partners it was right at 40 %
+of the reach in 78 % of the trials, the reach evidence in 100 % (``bench/recognition.py``).
+The snapshot is not a product over samples, so its confidence does not grow with the number
+of (correlated) samples of one path: the commit threshold is 0.999 (on validation partners,
+seed 200: no wrong commit at 0.999, 2 % never committed; at 0.9999 19 % never commit).
+The filters still run on every observation (their phase is the one the node reports before
+a commit, and the committed one takes over from there).
+
+**Evidence ``'filter'``.** Every observation goes to every primitive's
+:class:`~bip_ros.core.filter.BipFilter`. Each filter's observation predictive likelihood
+``p_k(y_t | y_<t)`` (the Gaussian of its innovation, ``BipFilter.last_log_likelihood``) is
+converted to data units (the filters work on each primitive's own standardised DoFs, so
+``- sum(log scale_obs)`` is added; without it the primitives' likelihoods would not be
+comparable) and accumulated with a forgetting factor ``lambda`` towards the prior ``pi``::
 
     s_k(0) = log pi_k
     s_k(t) = lambda * s_k(t - 1) + (1 - lambda) * log pi_k + log p_k(y_t | y_<t)
@@ -35,9 +52,10 @@ observation of the interaction so far (a one-off replay, ~0.1 ms per observation
 **Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
 reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
 runs (the others are dropped until :meth:`Recogniser.reset`) and it drives the robot. Until
-a commit there is no filter to follow: the node keeps the robot at its rest posture. The
-threshold 1 - 1e-6 is where the bench's wrong commits fall to ~1 % (0.99: 17 %, 0.9999: 6 %;
-the evidence of neighbouring observations is correlated, so the posterior is over-confident).
+a commit there is no filter to follow: the node keeps the robot at its rest posture. With
+the filter evidence the threshold had to be 1 - 1e-6 for wrong commits of ~1 % (0.99: 17 %,
+0.9999: 6 %; the evidence of neighbouring observations is correlated, so the posterior is
+over-confident); the reach evidence commits at 0.999 (above).
 Following the mixture instead would move the arm towards a wrong posture whenever the most
 probable primitive is wrong, which at 40 % of the reach is still ~1 interaction in 5.
 """
