@@ -36,6 +36,9 @@ def add_parser(sub) -> None:
                    help='lag compensation + feasibility projection in the core closed loop '
                         "(default: the graph's defaults, smoother compensate_lag and bip_node "
                         'feasible_trajectory)')
+    p.add_argument('--recognition', default=None, metavar='MODEL',
+                   help='also the recognition section: a library model file (bip-ros train '
+                        '--label ...) recognising new simulated partners')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
     p.set_defaults(func=cmd_report)
 
@@ -67,7 +70,9 @@ def cmd_report(args) -> int:
         result = build_report(out, quick=args.quick, seed=args.seed, phase_accel_noise=q,
                               log=None if args.quiet else _log, graph=graph,
                               lag_features=None if args.lag_features is None
-                              else args.lag_features == 'on')
+                              else args.lag_features == 'on',
+                              recognition_model=None if args.recognition is None
+                              else Path(args.recognition))
     except RuntimeError as exc:
         if graph is None:
             raise

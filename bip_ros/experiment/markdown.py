@@ -6,6 +6,7 @@ import json
 import numpy as np
 
 from bip_ros.experiment.lag import lag_markdown
+from bip_ros.experiment.recognition import recognition_markdown
 from bip_ros.experiment.claims import HOLDS
 from bip_ros.experiment.evidence import evidence, fmt as _fmt
 from bip_ros.experiment.settings import (PERIOD_LABEL, PERIODS, SIGNIFICANCE, SPEEDS,
@@ -294,5 +295,6 @@ def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float) -
              *_claims_section(a.claims),
              *_fair_section(getattr(a, 'fair', None), a.claims),
              *lag_markdown(summary.get('lag')),
+             *recognition_markdown(summary.get('recognition')),
              *_notes(exp.graph)]
     return '\n'.join(lines)

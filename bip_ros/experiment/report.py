@@ -95,11 +95,13 @@ def summary_dict(exp: Experiment, a: Analysis, quick: bool, n_test: int,
 
 def build_report(out: Path, quick: bool = False, seed: int = 0,
                  phase_accel_noise: float | None = None, log=None,
-                 graph: dict | None = None, lag_features: bool | None = None) -> dict:
+                 graph: dict | None = None, lag_features: bool | None = None,
+                 recognition_model: Path | None = None) -> dict:
     """Run the experiment and write ``out/report.md`` + figures; returns paths and numbers.
 
     ``graph``: ``{'backend': 'sim'|'internal', 'limit': int|None}`` runs the BIP interactions
-    through the node graph (see ``run.run_experiment``)."""
+    through the node graph (see ``run.run_experiment``). ``recognition_model``: a library
+    model file; adds the recognition section (``experiment.recognition``)."""
     t_start = time.perf_counter()
     out = Path(out)
     say = log or (lambda m: None)
@@ -121,6 +123,9 @@ def build_report(out: Path, quick: bool = False, seed: int = 0,
     elapsed = time.perf_counter() - t_start
     summary = summary_dict(exp, a, quick, n_test, elapsed)
     summary['lag'] = lag_section(out, exp, lag_features)
+    if recognition_model is not None:
+        from bip_ros.experiment.recognition import recognition_section
+        summary['recognition'] = recognition_section(out, Path(recognition_model))
     (out / 'report.json').write_text(json.dumps(summary, indent=1, default=float))
     (out / 'report.md').write_text(render_markdown(summary, exp, a, n_test, elapsed))
     return {'report': out / 'report.md', 'figures': figures, 'elapsed_s': elapsed,
