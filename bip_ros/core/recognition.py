@@ -269,12 +269,13 @@ class Recogniser:
         """Snapshot evidence of the path so far (``core.reach``): the mean of the last
         ``smoothing_samples`` samples against the mean of the first ``start_samples``."""
         c = self.config
-        ys = [y for y, _ in self._seen]
-        n0 = min(int(c.start_samples), len(ys))
-        y0 = np.mean(ys[:n0], axis=0)
-        window = ys[max(n0, len(ys) - int(c.smoothing_samples)):] or ys[-1:]
+        seen = self._seen
+        n0 = min(int(c.start_samples), len(seen))
+        y0 = np.mean([y for y, _ in seen[:n0]], axis=0)
+        tail = seen[max(n0, len(seen) - int(c.smoothing_samples)):] or seen[-1:]
+        window = [y for y, _ in tail]
         y = np.mean(window, axis=0)
-        span = sum(dt for _, dt in self._seen[len(ys) - len(window) + 1:])
+        span = sum(dt for _, dt in tail[1:])
         arrived = (len(window) >= 2 and span > 0
                    and float(np.linalg.norm(window[-1] - window[0])) < c.arrived_speed_mps * span
                    and float(np.linalg.norm(y - y0)) > c.arrived_distance_m)
