@@ -23,10 +23,6 @@ __all__ = ['PLAYER', 'PlayerStatus', 'GraphLink', 'start_collection_graph',
            'stop_leftover_graph']
 
 PLAYER = 'trajectory_player'
-#: the player's /pam/reference rate in the simulated collection graph: the smoother's 10 Hz.
-#: At the player's default 100 Hz the driver went to ramp_to_safe in the first demonstration
-#: of 2 of 2 graph runs on this 2-core VM; at 10 Hz 4 of 4 runs were clean
-PLAYER_RATE_HZ = 10.0
 #: the driver's safety states that mean the demonstration cannot go on
 DRIVER_ABORT_STATES = ('estop', 'ramp_to_safe', 'safe')
 
@@ -229,7 +225,6 @@ def start_collection_graph(bags_dir: Path, library: Path, domain_id: int | None 
     is up. Raises GraphError."""
     from bip_ros.graph.collection import CollectionOptions, collection_graph
     opts = CollectionOptions(library=str(library), out_dir=str(bags_dir), domain_id=domain_id,
-                             player_rate_hz=PLAYER_RATE_HZ,
                              log_dir=str(log_dir) if log_dir else None,
                              # every node then has a params file in log_dir on its command
                              # line, which stop_leftover_graph recognises

@@ -7,7 +7,8 @@ The robot plays a library trajectory (``trajectory_player``) while the person re
   inside the driver) or ``hardware`` (the real valves, ``valve_io_class``);
 - ``trajectory_player`` (autostart), the only publisher on ``/pam/reference``: there is NO
   ``bip_node``/``smoother`` here, as a second publisher there latches the driver's e-stop.
-  The driver's flood guard on ``/pam/reference`` is raised above the player's rate;
+  It publishes at its spec's ``rate_hz`` (10 Hz, the smoother's), under the driver's default
+  flood guard on ``/pam/reference``: no per-graph rate overrides;
 - the partner: ``sim_partner`` in ``follow`` mode (it watches the robot hand computed from
   ``/pam/state`` and reaches for where it is heading, as the simulator's training set does;
   ``wait_for_restart``: the hand stays at rest until ``/sim_partner/restart``, which the
@@ -45,7 +46,6 @@ class CollectionOptions:
     out_dir: str = 'recordings'         # recorder output folder
     participant_index: int = 0          # sim_partner: which seeded participant
     seed: int = 0
-    player_rate_hz: float | None = None  # None: the player's default
     domain_id: int | None = None
     log_dir: str | None = None
     startup_timeout_s: float = 60.0
@@ -67,17 +67,11 @@ def _check(opts: CollectionOptions) -> None:
 
 def collection_nodes(opts: CollectionOptions) -> list[tuple[str, list[str], dict[str, Any]]]:
     """``(node, extra config files, parameter overrides)`` per node, in start order."""
-    from bip_ros.params.nodes import node_spec
     _check(opts)
-    rate = float(opts.player_rate_hz if opts.player_rate_hz is not None
-                 else node_spec('trajectory_player')['rate_hz'].default)
-    driver = {'backend': opts.backend, 'autostart': True,
-              # the flood guard must pass every reference of the player (+ 50 % margin)
-              'reference_max_rate_hz': max(
-                  float(node_spec('pam_driver')['reference_max_rate_hz'].default), 1.5 * rate)}
+    driver = {'backend': opts.backend, 'autostart': True}
     if opts.backend == 'hardware':
         driver['valve_io_class'] = opts.valve_io_class
-    player = {'autostart': True, 'rate_hz': rate}
+    player = {'autostart': True}
     if opts.library:
         player['library'] = str(Path(opts.library).resolve())
     nodes: list[tuple[str, list[str], dict[str, Any]]] = []

@@ -87,9 +87,10 @@ class PlayerRig:
         return self.rig.spin(timeout, until=lambda: self.state() in states)
 
 
-def _rate_ok(refs, rate, cap_s=0.05):
-    """Every step within the rate limit over the largest dt the limiter allows."""
+def _rate_ok(refs, rate, player):
+    """Every step within the rate limit over the largest dt the player's limiter allows."""
     p = np.array([r for _, r in refs])
+    cap_s = player.playback.limiter.max_dt_s
     return np.all(np.abs(np.diff(p, axis=0)) <= rate * cap_s + 1e-6)
 
 
@@ -110,7 +111,7 @@ def test_plays_a_trajectory_then_glides_to_rest_and_reports_done(make_rig, tmp_p
     assert peak == pytest.approx(REST[J] + 100000.0, abs=1.0)     # reached the end posture
     r.rig.spin(0.2)
     assert np.allclose(r.refs[-1][1], REST, atol=1.0)             # and back at rest
-    assert _rate_ok(r.refs, MUSCLES.max_rate_pa_s)
+    assert _rate_ok(r.refs, MUSCLES.max_rate_pa_s, r.player)
     assert r.play('A').success                                    # done: may play again
 
 
@@ -125,8 +126,9 @@ def test_rate_limit_holds_when_the_trajectory_starts_far_from_rest(make_rig, tmp
     at = next(t for t, p in r.refs if p[J] >= target - 1.0)
     slew_s = 300000.0 / (MUSCLES.max_rate_pa_s[J] * frac)        # 1.2 s at the limit
     print(f'\nFAR: 300 kPa in {at - moving[0]:.3f} s (rate limit: >= {slew_s:.3f} s)')
-    assert at - moving[0] >= slew_s - 0.05                       # never faster (one tick)
-    assert _rate_ok(r.refs, MUSCLES.max_rate_pa_s * frac)
+    tick_s = 1.0 / r.player.p['rate_hz']
+    assert at - moving[0] >= slew_s - tick_s - 1e-6             # never faster (one tick)
+    assert _rate_ok(r.refs, MUSCLES.max_rate_pa_s * frac, r.player)
     assert r.wait_state('done', timeout=10.0)
     assert r.player.playback.limiter.rate_hits > 0               # the limiter did act
 
@@ -198,8 +200,7 @@ def test_sim_partner_in_follow_mode_reacts_to_the_played_trajectory(make_rig):
     from bip_ros.sim.plant import PlantParams
     io = LoopbackValveIO(MUSCLES.names, PlantParams.load(), p0=REST, safe_pa=REST)
     driver = PamDriver(io, parameter_overrides=[
-        Parameter('backend', value='internal'), Parameter('autostart', value=True),
-        Parameter('reference_max_rate_hz', value=150.0)])
+        Parameter('backend', value='internal'), Parameter('autostart', value=True)])
     partner = SimPartner(parameter_overrides=[
         Parameter('mode', value='follow'), Parameter('wait_for_restart', value=True),
         Parameter('start_delay_s', value=0.0)])

@@ -16,6 +16,7 @@ from bip_ros.graph.collection import CollectionOptions, collection_nodes
 from bip_ros.io.trajectory_library import (LibraryError, TrajectoryLibrary, library_document,
                                            load_library, ramp_trajectory, save_library)
 from bip_ros.params import MuscleSet
+from bip_ros.params.nodes import node_spec
 
 MUSCLES = MuscleSet.load()
 REST = np.asarray(MUSCLES.rest_pa, float)
@@ -215,7 +216,12 @@ def test_collection_graph_has_one_reference_publisher_and_a_following_partner(tm
     assert list(nodes) == ['sim_plant', 'pam_driver', 'trajectory_player', 'sim_partner',
                            'recorder']
     assert 'smoother' not in nodes and 'bip_node' not in nodes
-    assert nodes['pam_driver']['reference_max_rate_hz'] >= nodes['trajectory_player']['rate_hz']
+    # one value rules the reference rate: the player's spec default, under the driver's
+    # default flood guard with margin; the graph overrides neither
+    assert 'rate_hz' not in nodes['trajectory_player']
+    assert 'reference_max_rate_hz' not in nodes['pam_driver']
+    assert node_spec('pam_driver')['reference_max_rate_hz'].default >= \
+        2.0 * node_spec('trajectory_player')['rate_hz'].default
     assert nodes['sim_partner']['mode'] == 'follow'
     real = {name for name, _, _ in collection_nodes(CollectionOptions(
         backend='hardware', valve_io_class='a.b:C', partner='tracker'))}
