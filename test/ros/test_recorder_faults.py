@@ -21,7 +21,7 @@ from bip_ros.io.bags.raw import read_metadata_yaml
 from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.nodes import recorder as recorder_mod
-from bip_ros.ros.nodes.recorder import GapCounter, Recorder
+from bip_ros.ros.nodes.recorder import Recorder
 from bip_ros.ros.qos import SENSOR_QOS
 
 Usage = collections.namedtuple('Usage', 'total used free')
@@ -108,14 +108,3 @@ def test_gaps_are_counted_in_custom_data_and_diagnostics(tmp_path):
         assert custom['bip_ros.gaps./pam/state'].startswith(custom['bip_ros.gaps'])
     finally:
         rig.close()
-
-
-def test_gap_counter():
-    g = GapCounter(3.0)
-    t = 0
-    for _ in range(20):
-        t += 10_000_000
-        assert not g.arrive(t)
-    assert not g.arrive(t + 25_000_000)                     # 2.5 periods: jitter
-    assert g.arrive(t + 25_000_000 + 40_000_000)            # 4 periods: a gap
-    assert g.count == 1 and abs(g.longest_s - 0.04) < 1e-9

@@ -8,7 +8,7 @@ import pytest
 from bip_ros.cli.main import main
 from bip_ros.io.bags import write_recording
 from bip_ros.io.bags.check import CheckRules, check_bag, parse_rate
-from bip_ros.io.bags.info import bag_info, find_gaps, format_info
+from bip_ros.io.bags.info import ArrivalGaps, bag_info, find_gaps, format_info
 from bip_ros.io.recording import Recording
 from bip_ros.params import MuscleSet
 
@@ -63,6 +63,28 @@ def test_find_gaps_uses_the_typical_period():
     period, gaps = find_gaps([0.0])
     assert np.isnan(period) and gaps == []
 
+
+
+def test_arrival_gaps_survive_a_start_up_burst():
+    """The recorder's live count (issue 12 follow-up): a burst of near-zero intervals at the
+    start (queued messages delivered at once) is no typical period; a 100 Hz stream with one
+    60 ms stall has one gap, what find_gaps finds in the same times."""
+    rng = np.random.default_rng(0)
+    ns = [1_000_000_000 + 1000 * i for i in range(8)]              # burst: 1 us apart
+    for _ in range(1000):
+        ns.append(ns[-1] + int(rng.normal(10e6, 0.5e6)))           # 100 Hz with jitter
+    ns.append(ns[-1] + 60_000_000)                                 # a stall
+    for _ in range(100):
+        ns.append(ns[-1] + 10_000_000)
+    g = ArrivalGaps(3.0)
+    for t in ns:
+        g.arrive(t)
+    assert g.count == 1 and abs(g.longest_s - 0.06) < 1e-9
+    _, expected = find_gaps((np.array(ns) - ns[0]) * 1e-9, 3.0)
+    assert [round(x.length_s, 9) for x in g.gaps()] == [round(x.length_s, 9) for x in expected]
+    assert g.text() == '1 (longest 0.060 s)'
+    g.reset()
+    assert g.count == 0 and g.text() == '0 (longest 0.000 s)'
 
 def test_a_good_bag_passes(tmp_path):
     res = check_bag(bag(tmp_path))

@@ -9,6 +9,7 @@ longer than :data:`GAP_PERIODS` typical periods (the median interval) of its top
 from __future__ import annotations
 
 import warnings
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,8 +18,8 @@ from .errors import BagRecoveryWarning
 from .raw import RawBag
 from .read import read_raw
 
-__all__ = ['GAP_PERIODS', 'Gap', 'TopicInfo', 'BagInfo', 'find_gaps', 'bag_info',
-           'format_info']
+__all__ = ['GAP_PERIODS', 'Gap', 'TopicInfo', 'BagInfo', 'find_gaps', 'ArrivalGaps',
+           'bag_info', 'format_info']
 
 #: an interval above this many typical periods of a topic is a gap (the recorder's default)
 GAP_PERIODS = 3.0
@@ -82,6 +83,45 @@ def find_gaps(t_s: np.ndarray, periods: float = GAP_PERIODS,
         return period, []
     idx = np.flatnonzero(dt > periods * period)
     return period, [Gap(float(t[i]), float(dt[i])) for i in idx]
+
+
+class ArrivalGaps:
+    """The gaps of one stream while it is recorded: its arrival times (ns, kept for the whole
+    bag) judged by :func:`find_gaps`'s rule over all of them, so a recorder's count is what
+    :func:`bag_info` later finds in the bag. (A running median over the first intervals is no
+    typical period: a start-up burst of near-zero intervals made every later one a "gap".)"""
+
+    def __init__(self, periods: float = GAP_PERIODS) -> None:
+        self.periods = float(periods)
+        self._ns = array('q')
+        self._cache: tuple[int, list[Gap]] = (0, [])
+
+    def reset(self) -> None:
+        self._ns = array('q')
+        self._cache = (0, [])
+
+    def arrive(self, ns: int) -> None:
+        """Record an arrival at ``ns`` (log time)."""
+        self._ns.append(int(ns))
+
+    def gaps(self) -> list[Gap]:
+        """The gaps so far (start_s from the first arrival)."""
+        n = len(self._ns)
+        if self._cache[0] != n:
+            t = np.sort(np.frombuffer(self._ns, dtype=np.int64, count=n))
+            self._cache = (n, find_gaps((t - t[0]) * 1e-9 if n else t, self.periods)[1])
+        return self._cache[1]
+
+    @property
+    def count(self) -> int:
+        return len(self.gaps())
+
+    @property
+    def longest_s(self) -> float:
+        return max((g.length_s for g in self.gaps()), default=0.0)
+
+    def text(self) -> str:
+        return f'{self.count} (longest {self.longest_s:.3f} s)'
 
 
 def _log_times(raw: RawBag) -> dict[str, np.ndarray]:

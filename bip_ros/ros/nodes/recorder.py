@@ -18,16 +18,15 @@ The MCAP file is written in small chunks that are flushed to the OS when closed
 A write error (disk full, I/O error) closes the bag with what it has (its metadata written
 where the disk still allows; else ``bip-ros bags repair`` does it), reports ERROR in
 ``/diagnostics`` and refuses ``~/start`` until ``out_dir`` has ``min_free_bytes`` free again.
-A gap in a topic (an inter-arrival time above ``gap_periods`` x its typical period, e.g. a
-stalled process) is counted: in ``/diagnostics`` and in the bag's ``custom_data``
+A gap in a topic (an inter-arrival time above ``gap_periods`` x its typical period, the median
+interval over the whole bag: ``bip_ros.io.bags.info.find_gaps``, what ``bip-ros bags info``
+finds; e.g. a stalled process) is counted: in ``/diagnostics`` and in the bag's ``custom_data``
 (``bip_ros.gaps``: total; ``bip_ros.gaps.<topic>``: count and longest gap).
 """
 from __future__ import annotations
 
-import collections
 import re
 import shutil
-import statistics
 from functools import partial
 from pathlib import Path
 
@@ -36,6 +35,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import Trigger
 
 from bip_ros.io.bags import ChunkedBagWriter, offered_qos
+from bip_ros.io.bags.info import ArrivalGaps
 from bip_ros.params.nodes.recorder import CUSTOM_FIELDS, SPEC
 from bip_ros.ros.declare import declare_params
 from bip_ros.ros.diagnostics import Diagnostics
@@ -68,40 +68,6 @@ def bag_topic(topic: str) -> str:
     return '/' + topic.lstrip('/')
 
 
-class GapCounter:
-    """Gaps in one stream's arrivals: an interval above ``periods`` x the median of the last
-    intervals (after ``warmup`` of them) counts as one gap."""
-
-    def __init__(self, periods: float = 3.0, window: int = 50, warmup: int = 5) -> None:
-        self.periods, self.warmup = float(periods), int(warmup)
-        self.intervals: collections.deque = collections.deque(maxlen=window)
-        self.last_ns: int | None = None
-        self.count = 0
-        self.longest_s = 0.0
-
-    def reset(self) -> None:
-        self.intervals.clear()
-        self.last_ns, self.count, self.longest_s = None, 0, 0.0
-
-    def arrive(self, ns: int) -> bool:
-        """Record an arrival at ``ns``; whether it ended a gap."""
-        last, self.last_ns = self.last_ns, ns
-        if last is None:
-            return False
-        dt = (ns - last) * 1e-9
-        gap = (len(self.intervals) >= self.warmup
-               and dt > self.periods * statistics.median(self.intervals))
-        if gap:
-            self.count += 1
-            self.longest_s = max(self.longest_s, dt)
-        else:
-            self.intervals.append(dt)       # a gap does not stretch the typical period
-        return gap
-
-    def text(self) -> str:
-        return f'{self.count} (longest {self.longest_s:.3f} s)'
-
-
 def _msg_class(typename: str):
     pkg, _, name = typename.split('/')
     mod = __import__(f'{pkg}.msg', fromlist=[name])
@@ -117,7 +83,8 @@ class Recorder(Node):
         self.chunk_size = p['chunk_size']
         self.min_free = int(p['min_free_bytes'])
         self.write_error = ''           # the last write error; ~/start refused while set
-        self.gaps = {t: GapCounter(p['gap_periods']) for t in self.topics}
+        self.gaps = {t: ArrivalGaps(p['gap_periods']) for t in self.topics}
+        self._gaps_logged = 0             # gaps already logged in this bag
         if not re.fullmatch(r'[A-Za-z0-9_.-]+', self.prefix):
             raise StartupError(f'parameter prefix: letters, digits, _ . - only, got {self.prefix!r}')
         if types == [''] or not types:
@@ -164,6 +131,10 @@ class Recorder(Node):
         if self.write_error:
             return Diagnostics.ERROR, f'write error: {self.write_error}', vals
         n_gaps = sum(g.count for g in self.gaps.values())
+        if self.writer and n_gaps > self._gaps_logged:
+            self._gaps_logged = n_gaps
+            self.get_logger().warning(f'{n_gaps} gap(s) in this bag: ' + ', '.join(
+                f'{t} {g.text()}' for t, g in self.gaps.items() if g.count))
         state = 'recording' if self.writer else 'idle'
         if n_gaps and self.writer:
             return Diagnostics.WARN, f'{state}: {n_gaps} gap(s) in this bag', vals
@@ -204,6 +175,7 @@ class Recorder(Node):
         self.writer, self.current, self.messages = writer, path, 0
         for g in self.gaps.values():
             g.reset()
+        self._gaps_logged = 0
         self.get_logger().info(f'recording {path}')
         resp.success, resp.message = True, str(path)
         return resp
@@ -212,10 +184,7 @@ class Recorder(Node):
         if self.writer is None:
             return
         ns = self.get_clock().now().nanoseconds
-        if self.gaps[topic].arrive(ns):
-            g = self.gaps[topic]
-            self.get_logger().warning(f'gap in {topic}: {g.longest_s:.3f} s longest, '
-                                      f'{g.count} in this bag')
+        self.gaps[topic].arrive(ns)
         try:
             self.writer.write(self.conns[topic], ns, raw)
         except Exception as exc:  # noqa: BLE001 - disk full, I/O error: stop, keep the bag
