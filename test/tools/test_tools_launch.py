@@ -1,7 +1,9 @@
 """``ros2 launch bip_ros handshake.launch.py`` on the colcon workspace: the simulated graph
 reaches phase >= 0.95, then SIGINT (to the launch process or its whole process group, once or
 twice) ends every node with exit 0 and leaves no Fast DDS segment in /dev/shm; ``replay:=``
-plays the given bag.
+plays the given bag. ``collect.launch.py`` (the demonstration-collection graph, sim plant and
+sim partner) starts its nodes, its player accepts ``/trajectory_player/play``, and SIGINT ends
+it with exit 0.
 
 ``BIP_ROS_LAUNCH_RUNS`` (default 2) sets the repetitions of ``test_launch_repeated``;
 ``make test-launch10`` runs the issue's 10 of 10.
@@ -17,6 +19,7 @@ import pytest
 import tools_env as te
 
 HANDSHAKE_NODES = {'sim_plant', 'pam_driver', 'smoother', 'bip_node', 'sim_partner'}
+COLLECT_NODES = {'sim_plant', 'pam_driver', 'trajectory_player', 'sim_partner', 'recorder'}
 RUNS = int(os.environ.get('BIP_ROS_LAUNCH_RUNS', '2'))
 
 
@@ -122,3 +125,39 @@ def test_launch_replay_plays_the_given_bag(colcon_ws, make_graph, tmp_path):
     stop(proc, group=False, sigints=1)
     assert 'sim_partner' not in te.launch_started(proc.output())
     assert str(bag) in m.group(0), m.group(0)
+
+
+def _play_until_accepted(env: dict[str, str], timeout_s: float) -> str:
+    """``ros2 service call /trajectory_player/play`` until it answers success (the player is
+    active only once configured and activated); the last answer."""
+    end = time.monotonic() + timeout_s
+    out = ''
+    while time.monotonic() < end:
+        res = te.ros2(['service', 'call', '/trajectory_player/play', 'std_srvs/srv/Trigger'],
+                      env, timeout=120, check=False)
+        out = res.stdout + res.stderr
+        if 'success=True' in out:
+            break
+        time.sleep(2.0)
+    return out
+
+
+def test_launch_collect_starts_plays_then_sigint(colcon_ws, make_graph, tmp_path):
+    env = colcon_ws.env(te.fresh_domain())
+    graph = make_graph(env)
+    proc = graph.start('launch', [str(te.BIN / 'ros2'), 'launch', 'bip_ros',
+                                  'collect.launch.py', f'out_dir:={tmp_path / "rec"}'],
+                       cwd=graph.tmp)
+    nodes = te.probe(['nodes', *sorted(COLLECT_NODES), '--timeout', '120'], env, timeout=120)
+    assert nodes['ok'], f'{nodes}\n{proc.output()[-4000:]}'
+    answer = _play_until_accepted(env, 150.0)
+    assert 'success=True' in answer and 'playing T01' in answer, \
+        f'{answer}\n{proc.output()[-4000:]}'
+    assert proc.wait_output(r'T01: playing -> gliding', timeout=60), proc.output()[-4000:]
+    code, _ = stop(proc, group=False, sigints=1)
+    out = proc.output()
+    assert set(te.launch_started(out)) == COLLECT_NODES, te.launch_started(out)
+    assert code == 0, f'launch exit {code}\n{out[-6000:]}'
+    assert te.launch_exits(out) == {n: 0 for n in COLLECT_NODES}, te.launch_exits(out)
+    assert 'Traceback' not in out and 'Aborted' not in out
+    assert 'estop' not in out.lower(), out[-4000:]
