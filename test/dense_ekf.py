@@ -107,6 +107,7 @@ class DenseEkf:
             H[k, 0] = dphi @ w
             H[k, 2 + lo:2 + hi] = phi
         S = H @ self.P @ H.T + self.R
+        self.innovation, self.innovation_cov = z - h, S   # for the log-likelihood tests
         K = self.P @ H.T @ np.linalg.inv(S)
         self.mu = self.mu + K @ (z - h)
         A = np.eye(n) - K @ H

@@ -220,3 +220,129 @@ def test_gaussian_basis_of_the_reference_matches_the_package_basis():
             v, dv = basis_row(p, n, width)
             np.testing.assert_allclose(v, b.values(p)[0], rtol=1e-13)
             np.testing.assert_allclose(dv, b.derivatives(p)[0], rtol=1e-12, atol=1e-14)
+
+
+# ---------------------------------------------------------------------- noise and likelihood
+
+def test_set_noise_changes_the_filter_exactly_as_the_dense_reference(model, demos):
+    """Run with one noise setting, switch mid-interaction (same dt, so a stale cached Q would
+    show), run on: state and covariance match a dense EKF switched the same way."""
+    cfg = FilterConfig(full_covariance=True, phase_accel_noise=1e-3, measurement_noise_scale=1.0)
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
+    y, _ = sample_demo(90, np.array([1.1, 0.9]), demos[1], np.random.default_rng(21))
+    feed(fast, dense, y, 15)
+    fast.set_noise(0.8, 6.0)
+    dense.cfg = dataclasses.replace(cfg, phase_accel_noise=0.8, measurement_noise_scale=6.0)
+    dense.R = np.diag(model.noise_var[model.observed_idx] * 6.0)
+    for k in range(15, 40):
+        fast.assimilate(y[k, :2], 1.0 / RATE)
+        dense.predict(1.0 / RATE)
+        dense.update(y[k, :2])
+    np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(fast.covariance(), dense.P, rtol=1e-8, atol=1e-12)
+    assert fast.phase_accel_noise == 0.8
+    assert fast.config.phase_accel_noise == 0.8 and fast.config.measurement_noise_scale == 6.0
+    assert cfg.phase_accel_noise == 1e-3 and cfg.measurement_noise_scale == 1.0   # not mutated
+
+
+def test_set_noise_differs_from_keeping_the_old_noise(model, demos):
+    """The switch is visible: the same observations after set_noise give another state."""
+    y, _ = sample_demo(90, np.array([1.1, 0.9]), demos[1], np.random.default_rng(22))
+    kept, switched = BipFilter(model), BipFilter(model)
+    feed(kept, None, y, 10)
+    feed(switched, None, y, 10)
+    np.testing.assert_array_equal(kept.mean(), switched.mean())
+    switched.set_noise(0.5, 3.0)
+    for k in range(10, 20):
+        kept.assimilate(y[k, :2], 1.0 / RATE)
+        switched.assimilate(y[k, :2], 1.0 / RATE)
+    assert np.max(np.abs(kept.mean() - switched.mean())) > 1e-6
+    assert kept.phase_std != switched.phase_std
+
+
+def test_set_noise_keeps_the_state_and_a_negative_phase_noise_means_the_models(model, demos):
+    f = BipFilter(model, FilterConfig(phase_accel_noise=0.3))
+    y, _ = sample_demo(60, np.array([1.0, 1.0]), demos[1], np.random.default_rng(4))
+    feed(f, None, y, 8)
+    mean, cov_phase, n = f.mean(), f.phase_std, f.n_updates
+    f.set_noise(-1.0, 2.0)
+    np.testing.assert_array_equal(f.mean(), mean)
+    assert f.phase_std == cov_phase and f.n_updates == n
+    expected = 1e-3 if model.phase_accel_noise is None else model.phase_accel_noise
+    assert f.phase_accel_noise == expected
+    np.testing.assert_array_equal(f._R_diag, model.noise_var[model.observed_idx] * 2.0)
+
+
+@pytest.mark.parametrize('q, scale, message', [
+    (float('inf'), 1.0, 'filter config phase_accel_noise must be finite, got inf'),
+    (0.1, 0.0, 'filter config measurement_noise_scale must be > 0'),
+    (0.1, float('inf'), 'filter config measurement_noise_scale must be a finite number >= 0, '
+                        'got inf'),
+])
+def test_set_noise_refuses_bad_values_and_keeps_the_old_ones(model, q, scale, message):
+    f = BipFilter(model, FilterConfig(phase_accel_noise=0.2, measurement_noise_scale=1.5))
+    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+        f.set_noise(q, scale)
+    assert f.config.phase_accel_noise == 0.2 and f.config.measurement_noise_scale == 1.5
+    assert f.phase_accel_noise == 0.2
+
+
+@pytest.mark.parametrize('field', ['measurement_noise_scale', 'min_phase_velocity'])
+def test_infinite_scale_or_minimum_velocity_is_refused(field):
+    with pytest.raises(ValueError, match='^' + re.escape(
+            f'filter config {field} must be a finite number >= 0, got inf') + '$'):
+        FilterConfig(**{field: float('inf')}).validate()
+
+
+def test_log_likelihood_is_the_gaussian_density_of_the_innovation(model, demos):
+    """Each update's ``last_log_likelihood`` is log N(z; h, S) of its scaled observation, with
+    the innovation and its covariance from the dense reference (scipy computes the density)."""
+    from scipy.stats import multivariate_normal
+    cfg = FilterConfig(measurement_noise_scale=0.7)
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
+    assert fast.last_log_likelihood == 0.0 and type(fast.last_log_likelihood) is float
+    y, _ = sample_demo(90, np.array([1.3, 0.8]), demos[1], np.random.default_rng(9))
+    got = []
+    for k in range(25):
+        dt = 0.0 if k == 0 else 1.0 / RATE
+        fast.assimilate(y[k, :2], dt)
+        dense.predict(dt)
+        dense.update(y[k, :2])
+        want = multivariate_normal(mean=np.zeros(2), cov=dense.innovation_cov).logpdf(
+            dense.innovation)
+        assert fast.last_log_likelihood == pytest.approx(want, rel=1e-9, abs=1e-9)
+        got.append(fast.last_log_likelihood)
+    assert len(set(got)) == len(got)          # a new value every update
+    fast.reset()
+    assert fast.last_log_likelihood == 0.0
+
+
+def test_log_likelihood_of_a_single_observed_dof(demos):
+    """One observed DoF: the constant term is 0.5 log(2 pi) once (not per some other count)."""
+    from scipy.stats import norm
+    model = BipModel.train(demos[0], [0], n_basis=6, sample_rate_hz=RATE)
+    fast, dense = BipFilter(model), DenseEkf(model, FilterConfig())
+    y, _ = sample_demo(60, np.array([1.0, 1.0]), demos[1], np.random.default_rng(2))
+    for k in range(5):
+        dt = 0.0 if k == 0 else 1.0 / RATE
+        fast.assimilate(y[k, :1], dt)
+        dense.predict(dt)
+        dense.update(y[k, :1])
+        want = norm(0.0, np.sqrt(dense.innovation_cov[0, 0])).logpdf(dense.innovation[0])
+        assert fast.last_log_likelihood == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize('model_q, override, expected', [
+    (None, None, 1e-3),           # untuned model, no override: the default
+    (0.37, None, 0.37),           # the model's own (tuned) noise
+    (0.37, -1.0, 0.37),           # a negative override means the model's
+    (None, -0.5, 1e-3),
+    (0.37, 0.0, 0.0),             # 0 is a valid override (no phase noise)
+    (0.37, 2.5, 2.5),
+])
+def test_resolve_phase_accel_noise(model, model_q, override, expected):
+    from bip_ros.core.filter import resolve_phase_accel_noise
+    m = dataclasses.replace(model, phase_accel_noise=model_q)
+    got = resolve_phase_accel_noise(m, override)
+    assert got == expected and type(got) is float
+    assert BipFilter(m, FilterConfig(phase_accel_noise=override)).phase_accel_noise == expected

@@ -227,3 +227,86 @@ def test_check_compatible_names_the_first_mismatch():
 
 def test_replace_keeps_a_valid_model_valid():
     dataclasses.replace(small()).validate()
+
+
+# ---------------------------------------------------------------------- format-2 noise fields
+
+TUNING = {'grid': [1e-4, 1e-3, 1e-2], 'mean_log_likelihood': [-3.5, -2.25, -2.75], 'folds': 5,
+          'chosen': 1e-3}
+
+
+@pytest.mark.parametrize('q', [float('-inf'), -1e-9, -2.0, float('nan'), float('inf')])
+def test_phase_accel_noise_must_be_finite_and_not_negative(q):
+    refused(small(phase_accel_noise=q), f'phase_accel_noise must be a finite number >= 0, got {q}')
+
+
+@pytest.mark.parametrize('q', [None, 0.0, 1e-12, 0.04])
+def test_phase_accel_noise_none_zero_or_positive_is_accepted(q):
+    small(phase_accel_noise=q).validate()
+
+
+def test_load_keeps_phase_noise_tuning_and_lag_exactly(tmp_path):
+    from bip_ros.core.leadlag import LagModel
+    lag = LagModel(np.array([0.02, 0.05]), np.array([0.1, 0.3]), 'bench').to_dict()
+    model = small(phase_accel_noise=0.0123456789012345, noise_tuning=TUNING, control_lag=lag)
+    got = BipModel.load(model.save(tmp_path / 'm.npz'))
+    assert got.phase_accel_noise == 0.0123456789012345 and type(got.phase_accel_noise) is float
+    assert got.noise_tuning == TUNING and got.control_lag == lag
+    assert got.header() == model.header()
+
+
+def test_a_filter_from_a_loaded_model_runs_the_saved_noise(tmp_path):
+    """The loaded model's filter is the original's: same process noise, same likelihoods."""
+    from bip_ros.core.filter import BipFilter
+    model = small(phase_accel_noise=0.25, mean_w=np.linspace(-1.0, 1.0, B))
+    got = BipModel.load(model.save(tmp_path / 'm.npz'))
+    a, b = BipFilter(model), BipFilter(got)
+    assert a.phase_accel_noise == b.phase_accel_noise == 0.25
+    for k in range(12):
+        y = np.array([0.1 * k])
+        a.assimilate(y, 0.05)
+        b.assimilate(y, 0.05)
+        assert a.last_log_likelihood == b.last_log_likelihood
+    np.testing.assert_array_equal(a.mean(), b.mean())
+    assert a.phase_std == b.phase_std and a.phase_velocity_std == b.phase_velocity_std
+
+
+def test_integer_phase_noise_in_the_header_loads_as_a_float(tmp_path):
+    model = small()
+    header = model.header()
+    header['phase_accel_noise'] = 2
+    got = BipModel.load(rewrite(model.save(tmp_path / 'm.npz'), header))
+    assert got.phase_accel_noise == 2.0 and type(got.phase_accel_noise) is float
+
+
+@pytest.mark.parametrize('value', ['absent', None])
+def test_format_1_header_without_noise_fields_loads_untuned(tmp_path, value):
+    model = small(phase_accel_noise=0.5, noise_tuning=TUNING)
+    header = model.header()
+    header['format_version'] = 1
+    for key in ('phase_accel_noise', 'noise_tuning'):
+        if value == 'absent':
+            del header[key]
+        else:
+            header[key] = None
+    got = BipModel.load(rewrite(model.save(tmp_path / 'm.npz'), header))
+    assert got.phase_accel_noise is None
+    assert got.noise_tuning == {} and isinstance(got.noise_tuning, dict)
+    assert got.control_lag == {}
+
+
+def test_model_file_with_negative_phase_noise_is_refused_on_load(tmp_path):
+    model = small()
+    header = model.header()
+    header['phase_accel_noise'] = -0.5
+    path = rewrite(model.save(tmp_path / 'm.npz'), header)
+    load_refused(path, 'phase_accel_noise must be a finite number >= 0, got -0.5')
+
+
+@pytest.mark.parametrize('version', [0, 3, '2', None])
+def test_unreadable_format_version_message_lists_the_readable_ones(tmp_path, version):
+    model = small()
+    header = model.header()
+    header['format_version'] = version
+    path = rewrite(model.save(tmp_path / 'm.npz'), header)
+    load_refused(path, f'model format version {version!r}, this bip_ros reads versions 1, 2')
