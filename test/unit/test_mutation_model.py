@@ -310,3 +310,19 @@ def test_unreadable_format_version_message_lists_the_readable_ones(tmp_path, ver
     header['format_version'] = version
     path = rewrite(model.save(tmp_path / 'm.npz'), header)
     load_refused(path, f'model format version {version!r}, this bip_ros reads versions 1, 2')
+
+
+def test_model_file_without_a_header_array(tmp_path):
+    path = rewrite(small().save(tmp_path / 'm.npz'), drop=('header',))
+    load_refused(path, 'model file lacks header')
+
+
+@pytest.mark.parametrize('lag, message', [
+    ({'dead_time_s': [0.1, 0.1]}, "control_lag: 'tau_s'"),
+    ({'dead_time_s': [0.1], 'tau_s': [0.1, 0.2]},
+     'control_lag: lag model: dead_time_s and tau_s need one value per muscle'),
+    ({'dead_time_s': [0.1, 0.1, 0.1], 'tau_s': [0.2, 0.2, 0.2]},
+     'control_lag has 3 muscles, the model controls 2'),
+])
+def test_bad_control_lag_is_refused_naming_the_problem(lag, message):
+    refused(small(control_lag=lag), message)
