@@ -298,7 +298,8 @@ def test_log_likelihood_is_the_gaussian_density_of_the_innovation(model, demos):
     """Each update's ``last_log_likelihood`` is log N(z; h, S) of its scaled observation, with
     the innovation and its covariance from the dense reference (scipy computes the density)."""
     from scipy.stats import multivariate_normal
-    cfg = FilterConfig(measurement_noise_scale=0.7)
+    # the dense reference is the paper's filter: per-sample assimilation, no still-hand rules
+    cfg = FilterConfig(measurement_noise_scale=0.7, stillness_false_alarm=0.0)
     fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
     assert fast.last_log_likelihood == 0.0 and type(fast.last_log_likelihood) is float
     y, _ = sample_demo(90, np.array([1.3, 0.8]), demos[1], np.random.default_rng(9))
@@ -321,7 +322,8 @@ def test_log_likelihood_of_a_single_observed_dof(demos):
     """One observed DoF: the constant term is 0.5 log(2 pi) once (not per some other count)."""
     from scipy.stats import norm
     model = BipModel.train(demos[0], [0], n_basis=6, sample_rate_hz=RATE)
-    fast, dense = BipFilter(model), DenseEkf(model, FilterConfig())
+    cfg = FilterConfig(stillness_false_alarm=0.0)     # the paper's filter, as the reference
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
     y, _ = sample_demo(60, np.array([1.0, 1.0]), demos[1], np.random.default_rng(2))
     for k in range(5):
         dt = 0.0 if k == 0 else 1.0 / RATE
