@@ -9,14 +9,14 @@ import argparse
 import sys
 from typing import Sequence
 
-from bip_ros.cli import (bags, demo_data, evaluate, handshake, identify_lag, operator, report,
-                         ros2_setup, simulate, train, trajectories)
+from bip_ros.cli import (bags, collect, demo_data, evaluate, handshake, identify_lag, operator,
+                         report, ros2_setup, simulate, train, trajectories)
 from bip_ros.cli.errors import reported_errors
 
 __all__ = ['SUBCOMMANDS', 'build_parser', 'main']
 
 #: one module per subcommand, each with ``add_parser(subparsers)``, in --help order
-SUBCOMMANDS = (train, identify_lag, evaluate, demo_data, simulate, handshake, report, bags,
+SUBCOMMANDS = (train, identify_lag, evaluate, demo_data, simulate, handshake, report, bags, collect,
                operator, ros2_setup, trajectories)
 
 

@@ -1,11 +1,28 @@
 """Which primitive is the partner starting? One filter per primitive, weighed by evidence.
 
-Every observation goes to every primitive's :class:`~bip_ros.core.filter.BipFilter`. Each
-filter's observation predictive likelihood ``p_k(y_t | y_<t)`` (the Gaussian of its innovation,
-``BipFilter.last_log_likelihood``) is converted to data units (the filters work on each
-primitive's own standardised DoFs, so ``- sum(log scale_obs)`` is added; without it the
-primitives' likelihoods would not be comparable) and accumulated with a forgetting factor
-``lambda`` towards the prior ``pi``::
+**Evidence ``'reach'`` (the default): the shape of the hand path.** The probabilities are
+``P(k | y) = softmax_k(log pi_k + log p_k(y_t | y0))``, the snapshot reach likelihood of
+:mod:`bip_ros.core.reach` (goal-directed straight reach or the primitive's demonstrated path,
+both with the progress / phase marginalised, so neither the onset nor the speed of the reach
+count): ``y0`` is the mean of the first ``start_samples`` observations of the interaction
+(the still hand before the reach), ``y_t`` the mean of the last ``smoothing_samples``; the
+hand has *arrived* when ``y_t`` is over ``arrived_distance_m`` from ``y0`` and moved slower
+than ``arrived_speed_mps`` over the window. The filter evidence below ranked the primitives
+by when each expects the onset (the demonstrations are partners following a robot ramp,
+the test partners lead at their own pace): on 90 new leading partners it was right at 40 %
+of the reach in 78 % of the trials, the reach evidence in 100 % (``bench/recognition.py``).
+The snapshot is not a product over samples, so its confidence does not grow with the number
+of (correlated) samples of one path: the commit threshold is 0.999 (on validation partners,
+seed 200: no wrong commit at 0.999, 2 % never committed; at 0.9999 19 % never commit).
+The filters still run on every observation (their phase is the one the node reports before
+a commit, and the committed one takes over from there).
+
+**Evidence ``'filter'``.** Every observation goes to every primitive's
+:class:`~bip_ros.core.filter.BipFilter`. Each filter's observation predictive likelihood
+``p_k(y_t | y_<t)`` (the Gaussian of its innovation, ``BipFilter.last_log_likelihood``) is
+converted to data units (the filters work on each primitive's own standardised DoFs, so
+``- sum(log scale_obs)`` is added; without it the primitives' likelihoods would not be
+comparable) and accumulated with a forgetting factor ``lambda`` towards the prior ``pi``::
 
     s_k(0) = log pi_k
     s_k(t) = lambda * s_k(t - 1) + (1 - lambda) * log pi_k + log p_k(y_t | y_<t)
@@ -35,9 +52,10 @@ observation of the interaction so far (a one-off replay, ~0.1 ms per observation
 **Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
 reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
 runs (the others are dropped until :meth:`Recogniser.reset`) and it drives the robot. Until
-a commit there is no filter to follow: the node keeps the robot at its rest posture. The
-threshold 1 - 1e-6 is where the bench's wrong commits fall to ~1 % (0.99: 17 %, 0.9999: 6 %;
-the evidence of neighbouring observations is correlated, so the posterior is over-confident).
+a commit there is no filter to follow: the node keeps the robot at its rest posture. With
+the filter evidence the threshold had to be 1 - 1e-6 for wrong commits of ~1 % (0.99: 17 %,
+0.9999: 6 %; the evidence of neighbouring observations is correlated, so the posterior is
+over-confident); the reach evidence commits at 0.999 (above).
 Following the mixture instead would move the arm towards a wrong posture whenever the most
 probable primitive is wrong, which at 40 % of the reach is still ~1 interaction in 5.
 """
@@ -51,6 +69,7 @@ import numpy as np
 from .filter import BipFilter, FilterConfig
 from .library import PrimitiveLibrary
 from .model import BipModel
+from .reach import ReachConfig, ReachLikelihood
 
 __all__ = ['RecognitionConfig', 'Recogniser']
 
@@ -60,10 +79,16 @@ class RecognitionConfig:
     """Prior, forgetting and commit rule of the recogniser (module doc)."""
 
     forgetting: float = 1.0              # lambda in (0, 1] (module doc)
-    commit_probability: float = 0.999999  # commit when a primitive's probability reaches this
+    commit_probability: float = 0.999  # commit when a primitive's probability reaches this
     min_observations: int = 5            # ... and at least this many observations were seen
     prior: tuple[float, ...] | None = None   # per primitive (normalised); None: uniform
     observation_std_m: float | None = 0.01   # likelihood noise (data units); None: each model's
+    evidence: str = 'reach'              # 'reach': shape of the path (core.reach); 'filter'
+    reach: ReachConfig = ReachConfig()   # the reach likelihood's noise and progress grid
+    start_samples: int = 3               # 'reach': y0 is the mean of the first samples
+    smoothing_samples: int = 5           # 'reach': y is the mean of the last samples
+    arrived_speed_mps: float = 0.08      # 'reach': slower than this over the smoothing window ...
+    arrived_distance_m: float = 0.1      # ... this far from y0: the hand arrived (core.reach)
 
     def validate(self, n: int | None = None) -> None:
         if not (0.0 < self.forgetting <= 1.0):
@@ -75,6 +100,11 @@ class RecognitionConfig:
             raise ValueError('observation_std_m must be > 0 (or None)')
         if int(self.min_observations) < 1:
             raise ValueError('min_observations must be >= 1')
+        if self.evidence not in ('reach', 'filter'):
+            raise ValueError(f"evidence must be 'reach' or 'filter', got {self.evidence!r}")
+        if int(self.start_samples) < 1 or int(self.smoothing_samples) < 1:
+            raise ValueError('start_samples and smoothing_samples must be >= 1')
+        self.reach.validate()
         if self.prior is not None:
             p = np.asarray(self.prior, float)
             if p.ndim != 1 or not np.all(np.isfinite(p)) or np.any(p <= 0):
@@ -109,6 +139,8 @@ class Recogniser:
         # log of the Jacobian from each primitive's scaled observation to data units
         self._log_jac = np.array([-float(np.log(m.scale[m.observed_idx]).sum())
                                   for m in library.models])
+        self._reach = (ReachLikelihood.from_models(library.models, self.config.reach)
+                       if self.config.evidence == 'reach' else None)
         prior = (np.ones(n) if self.config.prior is None
                  else np.asarray(self.config.prior, float))
         self.log_prior = np.log(prior / prior.sum())
@@ -225,10 +257,29 @@ class Recogniser:
             ll[k] = f.last_log_likelihood + self._log_jac[k]
         self._seen.append((y, self._carry_dt + dt))
         self._carry_dt = 0.0
-        lam = self.config.forgetting
-        self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
+        if self._reach is not None:
+            self.scores = self.log_prior + self._reach_log_likelihood()
+        else:
+            lam = self.config.forgetting
+            self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
         self.n_observations += 1
         return self._maybe_commit()
+
+    def _reach_log_likelihood(self) -> np.ndarray:
+        """Snapshot evidence of the path so far (``core.reach``): the mean of the last
+        ``smoothing_samples`` samples against the mean of the first ``start_samples``."""
+        c = self.config
+        seen = self._seen
+        n0 = min(int(c.start_samples), len(seen))
+        y0 = np.mean([y for y, _ in seen[:n0]], axis=0)
+        tail = seen[max(n0, len(seen) - int(c.smoothing_samples)):] or seen[-1:]
+        window = [y for y, _ in tail]
+        y = np.mean(window, axis=0)
+        span = sum(dt for _, dt in tail[1:])
+        arrived = (len(window) >= 2 and span > 0
+                   and float(np.linalg.norm(window[-1] - window[0])) < c.arrived_speed_mps * span
+                   and float(np.linalg.norm(y - y0)) > c.arrived_distance_m)
+        return self._reach.log_likelihood(y, y0, arrived)
 
     def _maybe_commit(self) -> int | None:
         if self.n_observations < int(self.config.min_observations):

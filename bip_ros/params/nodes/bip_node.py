@@ -71,6 +71,13 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
     P('phase_accel_noise', 'float', -1.0, 'filter phase-acceleration noise; negative: the '
       "model's (chosen by cross-validation at training; 1e-3 for an untuned model)", '1/s^3',
       -1.0, 10.0, dynamic=True),
+    P('stillness_false_alarm', 'float', 1e-3, 'probability per observation that the still-hand '
+      'test (chi-square on the demonstrations\' fit residual) takes a still hand for a moving '
+      'one. The phase is held until the hand has moved, the wait then aligned with the '
+      "demonstrations' rest before their reach; once the hand rests after the reach the "
+      "phase ends no later than the demonstrations' mean duration after the onset "
+      '(bip_ros.core.stillness). 0: the constant-velocity model everywhere', '', 0.0, 0.5,
+      read_only=True),
     P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise (1: the "
       "model's, chosen by cross-validation at training)", '', 1e-6, 1e6, dynamic=True),
     P('filter', 'str', 'ekf', 'filter kind: ekf (structured EKF) or ebip (ensemble BIP, '
@@ -79,13 +86,14 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       '< 1 ms per update + trajectory, bench/filter_speed.py)', '', 2, 100000, read_only=True),
     P('seed', 'int', 0, 'eBIP random seed: the same seed replays identically (filter: ebip)',
       '', 0, 2 ** 31 - 1, read_only=True),
-    P('commit_probability', 'float', 0.999999, 'a model with several primitives: commit to one '
+    P('commit_probability', 'float', 0.999, 'a model with several primitives: commit to one '
       'when its probability reaches this (bip_ros.core.recognition); the robot holds rest '
       'until then', '', 0.51, 1.0, read_only=True),
     P('recognition_forgetting', 'float', 1.0, 'forgetting factor of the primitive '
-      'probabilities (1: exact posterior; bench/recognition.py)', '', 0.01, 1.0,
+      'probabilities of the filter evidence (unused by the default reach evidence; '
+      'bench/recognition.py)', '', 0.01, 1.0,
       read_only=True),
-    P('recognition_std_m', 'float', 0.01, 'observation noise of the recognition likelihoods, '
-      'common to every primitive', 'm', 1e-4, 1.0, read_only=True),
+    P('recognition_std_m', 'float', 0.01, 'observation noise of the recognition likelihoods '
+      '(bip_ros.core.reach), common to every primitive', 'm', 1e-4, 1.0, read_only=True),
 ), summary='BIP filter: hand observations -> phase and predicted muscle pressures',
     lifecycle=True)
