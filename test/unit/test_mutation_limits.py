@@ -4,7 +4,7 @@ import re
 import numpy as np
 import pytest
 
-from bip_ros.control.limits import PressureLimiter, clamp_valve
+from bip_ros.control.limits import PressureLimiter, clamp_valve, valve_bounds
 
 
 def limiter(**kw) -> PressureLimiter:
@@ -152,3 +152,33 @@ def test_clamp_valve_accepts_equal_bounds():
 def test_clamp_valve_refuses_crossed_bounds():
     with pytest.raises(ValueError, match='^clamp_valve: lo > hi$'):
         clamp_valve([0.0], 1.0, 0.0)
+
+
+# --- valve_bounds: the driver's valve command bounds (the one home of the clamp) ---------------
+
+def test_valve_bounds_cap_the_valve_at_each_muscles_limit_and_keep_out_min():
+    lo, hi = valve_bounds(0.0, 700_000.0, [400_000.0, 600_000.0, 800_000.0])
+    assert lo.tolist() == [0.0, 0.0, 0.0]
+    assert hi.tolist() == [400_000.0, 600_000.0, 700_000.0]
+
+
+def test_valve_bounds_accept_out_min_equal_to_a_limit():
+    lo, hi = valve_bounds(400_000.0, 700_000.0, [400_000.0, 500_000.0])
+    assert lo.tolist() == [400_000.0, 400_000.0]
+    assert hi.tolist() == [400_000.0, 500_000.0]
+
+
+def test_valve_bounds_refuse_out_min_above_a_limit_with_the_exact_message():
+    with pytest.raises(ValueError) as exc:
+        valve_bounds(450_000.0, 700_000.0, [400_000.0, 500_000.0])
+    assert str(exc.value) == 'valve bounds: out_min above a muscle limit'
+
+
+@pytest.mark.parametrize('max_pa,message', [
+    ([400_000.0, float('nan')], 'max_pa: non-finite values at muscle indices [1]'),
+    ('high', "max_pa: not numeric (could not convert string to float: 'high')"),
+])
+def test_valve_bounds_name_max_pa_in_their_errors(max_pa, message):
+    with pytest.raises(ValueError) as exc:
+        valve_bounds(0.0, 700_000.0, max_pa)
+    assert str(exc.value) == message
