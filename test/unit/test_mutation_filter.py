@@ -348,3 +348,278 @@ def test_resolve_phase_accel_noise(model, model_q, override, expected):
     got = resolve_phase_accel_noise(m, override)
     assert got == expected and type(got) is float
     assert BipFilter(m, FilterConfig(phase_accel_noise=override)).phase_accel_noise == expected
+
+
+# ---------------------------------------------------------------- the still-hand rules
+# (bip_ros.core.stillness hooks in the filter; references: the dense EKF, fed the rule's
+# documented schedule by hand)
+
+def _paper(**kw):
+    return FilterConfig(stillness_false_alarm=0.0, **kw)
+
+
+def _regions(model, false_alarm=1e-3):
+    from bip_ros.core.stillness import rest_regions
+    return rest_regions(model, false_alarm)
+
+
+def _prior_hand(model, phase):
+    """The prior mean observed hand at ``phase`` (reference basis, data units)."""
+    mu = np.concatenate([[0.0, 0.0], model.mean_w])
+    return np.array([dense_curve(model, mu, d, [phase])[0] for d in model.observed_idx])
+
+
+def _known_phase_update(dense, y):
+    """The dense EKF update with the phase column of H zero: the weights conditioned on an
+    observation at a known phase (the replay of a wait longer than the prior's rest)."""
+    m, n = dense.m, dense.mu.size
+    obs = list(m.observed_idx)
+    z = (np.asarray(y) - m.offset[obs]) / m.scale[obs]
+    H = np.zeros((len(obs), n))
+    h = np.zeros(len(obs))
+    for k, d in enumerate(obs):
+        lo, hi = dense.blocks[d]
+        phi, _ = basis_row(dense.mu[0], int(m.bases[d].n_basis), m.bases[d].width)
+        h[k] = phi @ dense.mu[2 + lo:2 + hi]
+        H[k, 2 + lo:2 + hi] = phi
+    K = dense.P @ H.T @ np.linalg.inv(H @ dense.P @ H.T + dense.R)
+    dense.mu = dense.mu + K @ (z - h)
+    A = np.eye(n) - K @ H
+    dense.P = A @ dense.P @ A.T + K @ dense.R @ K.T
+    dense.clip()
+
+
+@pytest.mark.parametrize('value', [1.0, 1.5, -0.1, -1e-300, float('nan'), float('inf'),
+                                   float('-inf')])
+def test_bad_stillness_false_alarm_is_refused_with_its_message(model, value):
+    from bip_ros.core.filter import check_false_alarm
+    message = f'filter config stillness_false_alarm must lie in [0, 1), got {value}'
+    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+        FilterConfig(stillness_false_alarm=value).validate()
+    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+        check_false_alarm(value)
+    with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
+        BipFilter(model, FilterConfig(stillness_false_alarm=value))
+
+
+@pytest.mark.parametrize('value', [0.0, 1e-12, 0.5, 1.0 - 1e-12])
+def test_stillness_false_alarm_in_0_1_is_accepted(value):
+    from bip_ros.core.filter import check_false_alarm
+    FilterConfig(stillness_false_alarm=value).validate()
+    assert check_false_alarm(value) is None
+
+
+def test_stillness_false_alarm_default_is_bip_nodes():
+    from bip_ros.params import node_spec
+    default = FilterConfig().stillness_false_alarm
+    assert default == 1e-3 == node_spec('bip_node')['stillness_false_alarm'].default
+    assert type(default) is float
+
+
+def test_zero_false_alarm_is_the_paper_filter_through_both_rests(model, demos):
+    """Still hand before and after the reach, rules off: the dense EKF step by step."""
+    y, _ = sample_demo(60, np.array([1.1, 0.9]), demos[1], np.random.default_rng(4))
+    y = y[:, :2]
+    data = np.concatenate([np.repeat(y[:1], 25, axis=0), y, np.repeat(y[-1:], 40, axis=0)])
+    cfg = _paper(full_covariance=True)
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
+    assert not fast.waiting
+    for k, yk in enumerate(data):
+        dt = 0.0 if k == 0 else 1.0 / RATE
+        fast.assimilate(yk, dt)
+        dense.predict(dt)
+        dense.update(yk)
+        assert not fast.waiting and fast.phase_velocity == fast.mean()[1]
+        np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(fast.covariance(), dense.P, rtol=1e-7, atol=1e-12)
+    assert fast.n_updates == data.shape[0]
+
+
+def test_waiting_holds_the_phase_and_rolls_out_the_rest(model):
+    reg = _regions(model)
+    assert 0.0 < reg.onset_phase < reg.rest_phase < 1.0
+    filt = BipFilter(model)
+    start = filt.mean().copy()
+    roll0 = filt.rollout(n_samples=2).controlled[0]
+    assert filt.waiting and filt.phase_velocity == 0.0
+    y0 = _prior_hand(model, 0.0)
+    t = 0.0
+    for k in range(45):
+        dt = 0.0 if k == 0 else 1.0 / RATE
+        t += dt
+        filt.assimilate(y0 + 1e-4 * (k % 2), dt)
+        assert filt.waiting and filt.phase == 0.0 and filt.phase_velocity == 0.0
+        assert filt.time == t and filt.n_updates == 0
+    np.testing.assert_array_equal(filt.mean(), start)      # nothing conditioned yet
+    assert filt._mu_a[1] == model.phase_velocity_mean       # kept, only reported as 0
+    filt.predict(0.5)
+    assert filt.time == t + 0.5 and filt.phase == 0.0
+    r = filt.rollout(time_step=0.1, with_std=True)
+    np.testing.assert_array_equal(r.phases, np.zeros(r.phases.size))
+    np.testing.assert_allclose(r.controlled, np.repeat(roll0[None], r.phases.size, 0), rtol=1e-12)
+    filt.reset()
+    assert filt.waiting and filt.time == 0.0
+
+
+def test_no_wait_from_the_onset_phase_on(model, demos):
+    """Starting at (or past) the prior's onset there is nothing to wait for: the paper's filter
+    while the phase stays before the end rest."""
+    reg = _regions(model)
+    for phase in (reg.onset_phase, 0.5 * (reg.onset_phase + reg.rest_phase)):
+        fast = BipFilter(model, FilterConfig(initial_phase=phase))
+        dense = DenseEkf(model, FilterConfig(initial_phase=phase))
+        assert not fast.waiting and fast.phase_velocity == model.phase_velocity_mean
+        y0 = _prior_hand(model, phase)
+        for k in range(10):
+            dt = 0.0 if k == 0 else 1.0 / RATE
+            fast.assimilate(y0, dt)
+            dense.predict(dt)
+            dense.update(y0)
+            assert fast.phase < reg.rest_phase
+            np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+    assert BipFilter(model, FilterConfig(initial_phase=0.5 * reg.onset_phase)).waiting
+
+
+def _onset_data(model, demos, n_held):
+    """``n_held`` still samples at the prior's start hand, then a reach that has moved."""
+    y, _ = sample_demo(60, np.array([1.0, 1.0]), demos[1], np.random.default_rng(6))
+    y0 = _prior_hand(model, 0.0)
+    reach = y0 + (y[:, :2] - y[0, :2]) + 0.3 * np.linspace(0.5, 1.0, y.shape[0])[:, None]
+    return np.concatenate([np.repeat(y0[None], n_held, axis=0), reach[:12]])
+
+
+def test_a_short_wait_is_the_paper_filter(model, demos):
+    """The hand moves before the prior's rest has passed: the held samples are replayed in real
+    time, which is the paper's filter exactly."""
+    reg = _regions(model)
+    n_held = 3
+    assert (n_held / RATE) * model.phase_velocity_mean < reg.onset_phase
+    data = _onset_data(model, demos, n_held)
+    fast, dense = BipFilter(model), DenseEkf(model, _paper())
+    for k, yk in enumerate(data):
+        dt = 0.0 if k == 0 else 1.0 / RATE
+        fast.assimilate(yk, dt)
+        dense.predict(dt)
+        dense.update(yk)
+        assert fast.waiting == (k < n_held)
+        if not fast.waiting:
+            assert fast.phase < reg.rest_phase
+            np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+            assert fast.time == pytest.approx(k / RATE, abs=1e-12)
+    assert fast.n_updates == data.shape[0]
+
+
+@pytest.mark.parametrize('n_held', [12, 40])
+def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, demos, n_held):
+    """Held samples older than the prior's rest (onset phase / mean velocity before the onset)
+    are conditioned on at the initial phase, the later ones in real time; then the phase is at
+    least the onset phase, the velocity (mean, variance) at least the prior's."""
+    reg = _regions(model)
+    v0, var0 = model.phase_velocity_mean, model.phase_velocity_var
+    data = _onset_data(model, demos, n_held)
+    fast = BipFilter(model, FilterConfig(full_covariance=True))
+    dense = DenseEkf(model, _paper(full_covariance=True))
+    times, t = [], 0.0
+    for k in range(n_held):
+        t += 0.0 if k == 0 else 1.0 / RATE
+        times.append(t)
+    t_on = t + 1.0 / RATE
+    t_rest = t_on - reg.onset_phase / v0
+    prev = t_rest
+    for tk, yk in zip(times, data[:n_held]):
+        if tk < t_rest:
+            _known_phase_update(dense, yk)
+        else:
+            dense.predict(tk - prev)
+            dense.update(yk)
+            prev = tk
+    dense.predict(t_on - prev)
+    dense.mu[0] = max(dense.mu[0], reg.onset_phase)
+    dense.mu[1] = max(dense.mu[1], v0)
+    dense.P[1, 1] = max(dense.P[1, 1], var0)
+    dense.update(data[n_held])
+    for k, yk in enumerate(data[:n_held + 1]):
+        fast.assimilate(yk, 0.0 if k == 0 else 1.0 / RATE)
+    assert not fast.waiting and fast.time == t_on
+    assert fast.phase >= reg.onset_phase - 0.02 and fast.phase_velocity > 0.5 * v0
+    np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(fast.covariance(), dense.P, rtol=1e-6, atol=1e-11)
+    for yk in data[n_held + 1:]:                           # then the paper's filter
+        fast.assimilate(yk, 1.0 / RATE)
+        dense.predict(1.0 / RATE)
+        dense.update(yk)
+        assert fast.phase < reg.rest_phase
+        np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-8, atol=1e-10)
+
+
+def _end_rest_run(model, hand, false_alarm=1e-3, phase=0.5, velocity=0.02, seconds=2.0):
+    """A slow filter started in the end rest (phase ``phase`` at t = 0), fed ``hand(k)``."""
+    filt = BipFilter(model, FilterConfig(initial_phase=phase, stillness_false_alarm=false_alarm))
+    filt.reset(phase_velocity=velocity)
+    out = []
+    for k in range(int(seconds * RATE) + 1):
+        filt.assimilate(hand(k), 0.0 if k == 0 else 1.0 / RATE)
+        out.append((filt.time, filt.phase, filt.phase_velocity))
+    return filt, np.array(out)
+
+
+def test_end_rest_still_hand_reaches_phase_one_when_the_demonstrations_would(model):
+    """Still hand in the end rest: the phase runs on to 1 by the time the demonstrations, at
+    their mean velocity, would have gone from the start phase to 1 (here (1 - 0.5) / v0 s),
+    on a straight line in time; a faster filter is left alone and a slower rule-free one
+    stays slow."""
+    reg = _regions(model)
+    assert reg.rest_phase < 0.5
+    v0 = model.phase_velocity_mean
+    t_end = 0.5 / v0
+    y1 = _prior_hand(model, 1.0)
+    filt, out = _end_rest_run(model, lambda k: y1)
+    t, ph, vel = out.T
+    assert vel[0] == pytest.approx(0.02, abs=0.01)          # first sample: no reference yet
+    before = (t > 0) & (t < t_end)
+    floor = (1.0 - ph[before]) / (t_end - t[before])
+    assert np.all(vel[before] >= floor - 1e-12)             # at least what ends at t_end
+    assert np.sum(np.isclose(vel[before], floor, rtol=1e-12, atol=0)) >= 10   # ... and binds
+    assert np.all(ph[t >= t_end] > 0.99) and np.all(ph[t < t_end - 0.3] < 0.98)
+    # rules off, or a partner too slow for the rule (t_end passed): the slow velocity stays
+    _, off = _end_rest_run(model, lambda k: y1, false_alarm=0.0)
+    assert off[-1, 1] < 0.6 and np.all(off[1:, 2] < 0.05)
+    fast, out_fast = _end_rest_run(model, lambda k: y1, velocity=0.6, seconds=0.5)
+    dense = DenseEkf(model, _paper(initial_phase=0.5))     # above the floor: the paper's
+    dense.mu[1] = 0.6
+    for k in range(out_fast.shape[0]):
+        dense.predict(0.0 if k == 0 else 1.0 / RATE)
+        dense.update(y1)
+    assert np.all(out_fast[:, 2] > 0.5)
+    np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+
+
+def test_end_rest_moving_hand_keeps_the_paper_filter(model):
+    """A hand that keeps moving in the end rest (each sample leaves the last): no floor; the
+    filter is the paper's (dense reference) step by step."""
+    y1 = _prior_hand(model, 1.0)
+
+    def hand(k):
+        return y1 + 0.3 * (k % 2)
+
+    filt, out = _end_rest_run(model, hand, seconds=1.0)
+    dense = DenseEkf(model, _paper(initial_phase=0.5))
+    dense.mu[1] = 0.02
+    for k in range(out.shape[0]):
+        dense.predict(0.0 if k == 0 else 1.0 / RATE)
+        dense.update(hand(k))
+    np.testing.assert_allclose(filt.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+
+
+def test_end_rest_hand_that_moves_once_then_rests_gets_the_floor_again(model):
+    y1 = _prior_hand(model, 1.0)
+    v0 = model.phase_velocity_mean
+
+    def hand(k):
+        return y1 + (0.3 if k >= 15 else 0.0)              # one move at 0.5 s, then still
+
+    _, out = _end_rest_run(model, hand, seconds=1.0)
+    t, ph, vel = out.T
+    floor = (1.0 - ph) / (0.5 / v0 - t)
+    assert np.all(vel[1:15] >= floor[1:15] - 1e-12)
+    assert np.all(vel[16:] >= floor[16:] - 1e-12)
