@@ -509,15 +509,11 @@ def test_a_short_wait_is_the_paper_filter(model, demos):
     assert fast.n_updates == data.shape[0]
 
 
-@pytest.mark.parametrize('n_held', [12, 40])
-def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, demos, n_held):
-    """Held samples older than the prior's rest (onset phase / mean velocity before the onset)
-    are conditioned on at the initial phase, the later ones in real time; then the phase is at
-    least the onset phase, the velocity (mean, variance) at least the prior's."""
+def _long_wait_reference(model, data, n_held):
+    """The dense EKF through a wait of ``n_held`` samples and the onset sample ``data[n_held]``
+    by the documented rule; returns (dense, onset time, phase before the onset update)."""
     reg = _regions(model)
     v0, var0 = model.phase_velocity_mean, model.phase_velocity_var
-    data = _onset_data(model, demos, n_held)
-    fast = BipFilter(model, FilterConfig(full_covariance=True))
     dense = DenseEkf(model, _paper(full_covariance=True))
     times, t = [], 0.0
     for k in range(n_held):
@@ -525,6 +521,7 @@ def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, 
         times.append(t)
     t_on = t + 1.0 / RATE
     t_rest = t_on - reg.onset_phase / v0
+    assert t_rest > 0.0                                    # a long wait
     prev = t_rest
     for tk, yk in zip(times, data[:n_held]):
         if tk < t_rest:
@@ -537,7 +534,21 @@ def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, 
     dense.mu[0] = max(dense.mu[0], reg.onset_phase)
     dense.mu[1] = max(dense.mu[1], v0)
     dense.P[1, 1] = max(dense.P[1, 1], var0)
+    phase_on = float(dense.mu[0])
     dense.update(data[n_held])
+    return dense, t_on, phase_on
+
+
+@pytest.mark.parametrize('n_held', [12, 40])
+def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, demos, n_held):
+    """Held samples older than the prior's rest (onset phase / mean velocity before the onset)
+    are conditioned on at the initial phase, the later ones in real time; then the phase is at
+    least the onset phase, the velocity (mean, variance) at least the prior's."""
+    reg = _regions(model)
+    v0 = model.phase_velocity_mean
+    data = _onset_data(model, demos, n_held)
+    fast = BipFilter(model, FilterConfig(full_covariance=True))
+    dense, t_on, _ = _long_wait_reference(model, data, n_held)
     for k, yk in enumerate(data[:n_held + 1]):
         fast.assimilate(yk, 0.0 if k == 0 else 1.0 / RATE)
     assert not fast.waiting and fast.time == t_on
@@ -623,3 +634,42 @@ def test_end_rest_hand_that_moves_once_then_rests_gets_the_floor_again(model):
     floor = (1.0 - ph) / (0.5 / v0 - t)
     assert np.all(vel[1:15] >= floor[1:15] - 1e-12)
     assert np.all(vel[16:] >= floor[16:] - 1e-12)
+
+
+def test_the_end_rest_deadline_counts_from_the_onset(model, demos):
+    """The end-rest rule aims at phase 1 by when the demonstrations, at their mean velocity,
+    would have got there from the phase (re)started at the onset: ``t_on + (1 - phase_on) /
+    v0`` after a long wait (reference: the dense replay), ``(1 - phase_0) / v0`` from a reset."""
+    v0 = model.phase_velocity_mean
+    n_held = 40
+    data = _onset_data(model, demos, n_held)
+    _, t_on, phase_on = _long_wait_reference(model, data, n_held)
+    filt = BipFilter(model)
+    assert filt._t_end == pytest.approx(1.0 / v0, rel=1e-12)
+    for k, yk in enumerate(data[:n_held + 1]):
+        filt.assimilate(yk, 0.0 if k == 0 else 1.0 / RATE)
+    assert filt._t_end == pytest.approx(t_on + (1.0 - phase_on) / v0, rel=1e-12)
+    filt.reset()
+    assert filt._t_end == pytest.approx(1.0 / v0, rel=1e-12)
+    other = BipFilter(model, FilterConfig(initial_phase=0.25))
+    assert other._t_end == pytest.approx(0.75 / v0, rel=1e-12)
+
+
+def test_end_rest_prediction_before_any_observation_has_no_floor(model):
+    filt = BipFilter(model, FilterConfig(initial_phase=0.5))
+    filt.reset(phase_velocity=0.02)
+    filt.predict(0.5)
+    assert filt.phase_velocity == 0.02 and filt.phase == pytest.approx(0.51, abs=1e-12)
+
+
+def test_end_rest_starts_at_the_rest_phase_itself(model):
+    """Started exactly at the rest phase with a still hand: the second sample already has the
+    floor (the first one is the reference)."""
+    reg = _regions(model)
+    v0 = model.phase_velocity_mean
+    y1 = _prior_hand(model, 1.0)
+    _, out = _end_rest_run(model, lambda k: y1, phase=reg.rest_phase, seconds=0.2)
+    t, ph, vel = out.T
+    t_end = (1.0 - reg.rest_phase) / v0
+    assert vel[0] < 0.05
+    assert vel[1] >= (1.0 - ph[1]) / (t_end - t[1]) - 1e-12 and vel[1] > 0.2
