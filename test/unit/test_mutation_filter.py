@@ -509,12 +509,14 @@ def test_a_short_wait_is_the_paper_filter(model, demos):
     assert fast.n_updates == data.shape[0]
 
 
-def _long_wait_reference(model, data, n_held):
+def _long_wait_reference(model, data, n_held, velocity=None):
     """The dense EKF through a wait of ``n_held`` samples and the onset sample ``data[n_held]``
     by the documented rule; returns (dense, onset time, phase before the onset update)."""
     reg = _regions(model)
     v0, var0 = model.phase_velocity_mean, model.phase_velocity_var
     dense = DenseEkf(model, _paper(full_covariance=True))
+    if velocity is not None:
+        dense.mu[1] = velocity
     times, t = [], 0.0
     for k in range(n_held):
         t += 0.0 if k == 0 else 1.0 / RATE
@@ -539,8 +541,9 @@ def _long_wait_reference(model, data, n_held):
     return dense, t_on, phase_on
 
 
-@pytest.mark.parametrize('n_held', [12, 40])
-def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, demos, n_held):
+@pytest.mark.parametrize('n_held, velocity', [(12, None), (40, None), (40, 0.9)])
+def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, demos, n_held,
+                                                                          velocity):
     """Held samples older than the prior's rest (onset phase / mean velocity before the onset)
     are conditioned on at the initial phase, the later ones in real time; then the phase is at
     least the onset phase, the velocity (mean, variance) at least the prior's."""
@@ -548,7 +551,11 @@ def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, 
     v0 = model.phase_velocity_mean
     data = _onset_data(model, demos, n_held)
     fast = BipFilter(model, FilterConfig(full_covariance=True))
-    dense, t_on, _ = _long_wait_reference(model, data, n_held)
+    if velocity is not None:                       # a fast start is kept (above the prior's)
+        fast.reset(phase_velocity=velocity)
+    dense, t_on, _ = _long_wait_reference(model, data, n_held, velocity)
+    if velocity is not None:
+        assert dense.mu[1] > 1.5 * v0
     for k, yk in enumerate(data[:n_held + 1]):
         fast.assimilate(yk, 0.0 if k == 0 else 1.0 / RATE)
     assert not fast.waiting and fast.time == t_on
@@ -556,10 +563,11 @@ def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, 
     np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(fast.covariance(), dense.P, rtol=1e-6, atol=1e-11)
     for yk in data[n_held + 1:]:                           # then the paper's filter
+        if fast.phase >= reg.rest_phase:
+            break
         fast.assimilate(yk, 1.0 / RATE)
         dense.predict(1.0 / RATE)
         dense.update(yk)
-        assert fast.phase < reg.rest_phase
         np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-8, atol=1e-10)
 
 
@@ -673,3 +681,57 @@ def test_end_rest_starts_at_the_rest_phase_itself(model):
     t_end = (1.0 - reg.rest_phase) / v0
     assert vel[0] < 0.05
     assert vel[1] >= (1.0 - ph[1]) / (t_end - t[1]) - 1e-12 and vel[1] > 0.2
+
+
+def test_end_rest_reference_is_a_copy_of_the_callers_array(model):
+    """A caller that reuses one buffer for its observations: the hand that moved in place is
+    still seen to have moved (no floor: the paper's filter, dense reference)."""
+    y1 = _prior_hand(model, 1.0)
+    filt = BipFilter(model, FilterConfig(initial_phase=0.5))
+    filt.reset(phase_velocity=0.02)
+    dense = DenseEkf(model, _paper(initial_phase=0.5))
+    dense.mu[1] = 0.02
+    buf = y1.copy()
+    for k in range(3):
+        buf[:] = y1 + 0.3 * (k % 2)                     # moved, then back, in place
+        filt.assimilate(buf, 0.0 if k == 0 else 1.0 / RATE)
+        dense.predict(0.0 if k == 0 else 1.0 / RATE)
+        dense.update(buf.copy())
+    np.testing.assert_allclose(filt.mean(), dense.mu, rtol=1e-9, atol=1e-12)
+    assert filt.phase_velocity < 0.1
+
+
+def test_min_phase_velocity_clamps_the_velocity_only(model):
+    filt = BipFilter(model, _paper(min_phase_velocity=0.2))
+    filt.reset(phase_velocity=0.05)
+    filt.predict(0.1)
+    assert filt.phase_velocity == 0.2 and filt.phase == pytest.approx(0.005, abs=1e-15)
+    np.testing.assert_array_equal(filt.mean()[2:], model.mean_w)
+
+
+def test_end_rest_includes_the_rest_phase_itself(model):
+    """At exactly the rest phase, with the hand still, the floor applies ([rest_phase, 1])."""
+    reg = _regions(model)
+    filt = BipFilter(model, FilterConfig(initial_phase=reg.rest_phase))
+    filt.reset(phase_velocity=0.0)
+    filt._end_still = True                          # the hand was seen still in the end rest
+    filt.predict(0.1)
+    t_end = (1.0 - reg.rest_phase) / model.phase_velocity_mean
+    assert filt.phase == reg.rest_phase
+    # (the prediction's clip evaluates the floor at the clock before the step: v0 here)
+    assert filt.phase_velocity >= (1.0 - reg.rest_phase) / t_end * (1.0 - 1e-12)
+
+
+def test_end_rest_reference_is_where_the_hand_last_moved(model):
+    """A hand drifting in small steps: still relative to where it last moved until the drift
+    adds up past the threshold (not relative to the previous sample)."""
+    reg = _regions(model)
+    y1 = _prior_hand(model, 1.0)
+    d = np.sqrt(0.3 * reg.test.threshold / reg.test.inv_var.sum()) * np.ones(y1.size)
+    filt = BipFilter(model, FilterConfig(initial_phase=0.5))
+    seen = []
+    for k in range(5):
+        filt.assimilate(y1 + k * d, 0.0 if k == 0 else 1.0 / RATE)
+        seen.append(filt._end_still)
+    assert seen == [False, True, False, True, False]      # moved at 2 and 4 (1.2 x threshold)
+    np.testing.assert_array_equal(filt._end_ref, y1 + 4 * d)
