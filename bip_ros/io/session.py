@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+from bip_ros.io.durable import fsync_dir
 
 __all__ = ['SCHEMA', 'MANIFEST', 'STATUSES', 'FINAL', 'SessionError', 'Demonstration',
            'Session', 'validate_participant', 'is_session', 'sha256_file']
@@ -130,14 +131,7 @@ def _write_atomic(path: Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    try:
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:  # pragma: no cover - platforms without directory fsync
-        pass
+    fsync_dir(path.parent)
 
 
 class Session:

@@ -20,6 +20,7 @@ from .errors import BagError, one_line
 from .qos import offered_qos
 from .schema import (HAND_TOPIC, JOINT_STATE, POINT_STAMPED, REFERENCE_TOPIC, START_TIME_KEY,
                      STATE_TOPIC, typestore)
+from bip_ros.io.durable import fsync_dir
 
 __all__ = ['DEFAULT_CHUNK_SIZE', 'ChunkedBagWriter', 'write_recording']
 
@@ -241,11 +242,4 @@ def _commit(tmp_bag: Path, final: Path) -> None:
     if final.exists() or final.is_symlink():
         raise BagError(f'{final} appeared while writing; not overwriting a bag')
     os.rename(tmp_bag, final)
-    try:
-        dir_fd = os.open(final.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:  # pragma: no cover - platforms without directory fsync
-        pass
+    fsync_dir(final.parent)
