@@ -47,6 +47,9 @@ class Monitor:
         self.lock = threading.RLock()
         self.hand, self.phase, self.traj = Series(), Series(), Series()
         self.reference, self.state, self.active = Series(), Series(), Series()
+        #: ``bip/interaction`` (a library model): v = (names, probabilities, committed name or
+        #: None), see bip_ros.ros.recognition
+        self.interaction = Series()
         self.hand_rx: dict[tuple[int, int], float] = {}
         self.latency: list[float] = []
         self.diag: dict[str, dict[str, str]] = {}
@@ -59,6 +62,7 @@ class Monitor:
         n.create_subscription(JointState, 'pam/reference', self._on_ref, RELIABLE_QOS)
         n.create_subscription(JointState, 'pam/state', self._on_state, SENSOR_QOS)
         n.create_subscription(Bool, 'bip/active', self._on_active, LATCHED_QOS)
+        n.create_subscription(JointState, 'bip/interaction', self._on_interaction, RELIABLE_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, RELIABLE_QOS)
         try:                        # the same low-overhead executor as the nodes (common.run)
             from rclpy.experimental import EventsExecutor
@@ -130,6 +134,15 @@ class Monitor:
             self.active.rx.append(time.time())
             self.active.v.append(bool(m.data))
 
+    def _on_interaction(self, m) -> None:
+        names = list(m.name)
+        committed = [n for n, e in zip(names, m.effort) if e == 1.0]
+        with self.lock:
+            self.interaction.rx.append(time.time())
+            self.interaction.t.append(self._stamp(m.header))
+            self.interaction.v.append((names, np.asarray(m.position),
+                                       committed[0] if committed else None))
+
     def _on_diag(self, m) -> None:
         with self.lock:
             for st in m.status:
@@ -165,7 +178,8 @@ class Monitor:
 
     def clear(self) -> None:
         with self.lock:
-            for s in (self.hand, self.phase, self.traj, self.reference, self.state, self.active):
+            for s in (self.hand, self.phase, self.traj, self.reference, self.state, self.active,
+                      self.interaction):
                 s.rx.clear(), s.t.clear(), s.v.clear()
             self.hand_rx.clear()
             self.latency.clear()
