@@ -32,6 +32,14 @@ def add_parser(sub) -> None:
     p.add_argument('--backend', choices=('sim', 'internal'), default='sim',
                    help='sim: the sim_plant node over DDS (default); internal: the plant '
                         'inside pam_driver (one process and two 500 Hz streams fewer)')
+    p.add_argument('--interaction-sequence', metavar='A,B,...', default=None,
+                   help='sim_partner offers these interactions in turn (comma separated, '
+                        'e.g. fist_bump,high_five,handshake; with a --model of several '
+                        'primitives bip_node recognises each); implies --repeat-after 2')
+    p.add_argument('--repeat-after', type=float, default=None, metavar='S',
+                   help="sim_partner offers the hand again S s after each interaction ends "
+                        "(sim_partner's repeat_after_s; default: once, or 2 with "
+                        '--interaction-sequence)')
     p.set_defaults(func=cmd_handshake)
 
 
@@ -42,15 +50,38 @@ def _check(args) -> None:
         raise CliError(f'{args.replay}: no such bag directory')
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise CliError(f'--domain-id must lie in 0..232, got {args.domain_id}')
+    if args.repeat_after is not None and not 0 <= args.repeat_after <= 600:
+        raise CliError(f'--repeat-after must lie in [0, 600] s, got {args.repeat_after}')
+
+
+def partner_params(args) -> dict:
+    """sim_partner parameters of ``--interaction-sequence`` / ``--repeat-after``."""
+    from bip_ros.params.nodes.sim_partner import INTERACTIONS
+    out: dict = {}
+    if args.interaction_sequence:
+        names = [n.strip() for n in args.interaction_sequence.split(',') if n.strip()]
+        bad = [n for n in names if n not in INTERACTIONS]
+        if bad or not names:
+            raise CliError(f'--interaction-sequence: {bad[0] if bad else "(empty)"!r} is not '
+                           f'one of {", ".join(INTERACTIONS)}')
+        if args.replay:
+            raise CliError('--interaction-sequence drives sim_partner, not a --replay')
+        out['interaction_sequence'] = names
+        out['repeat_after_s'] = 2.0
+    if args.repeat_after is not None:
+        out['repeat_after_s'] = float(args.repeat_after)
+    return out
 
 
 def cmd_handshake(args) -> int:
     _check(args)
+    partner = partner_params(args)
     from bip_ros.graph.handshake import RunOptions, run_handshake
     out = Path(args.out)
     rate = {} if args.publish_rate is None else {'publish_rate_hz': args.publish_rate}
     opts = RunOptions(duration_s=args.duration, replay=args.replay, domain_id=args.domain_id,
                       model=args.model, speed=args.speed, **rate,
                       per_observation=args.per_observation, replay_rate=1.0,
-                      log_dir=str(out / 'logs'), backend=args.backend)
+                      log_dir=str(out / 'logs'), backend=args.backend,
+                      partner_params=partner)
     return run_handshake(opts, out)

@@ -15,7 +15,8 @@ import numpy as np
 if TYPE_CHECKING:
     from bip_ros.graph.monitor import Series
 
-__all__ = ['MonitorStreams', 'predicted_at', 'active_spans', 'summarize', 'lag_summary']
+__all__ = ['MonitorStreams', 'predicted_at', 'active_spans', 'commits', 'summarize',
+           'lag_summary']
 
 
 class MonitorStreams(Protocol):
@@ -31,7 +32,8 @@ class MonitorStreams(Protocol):
     latency: list[float]
     diag: dict[str, dict[str, str]]
     names: list[str] | None
-
+    #: ``bip/interaction`` (optional: a monitor without it has no commits)
+    interaction: Series
 
 
 # ---------------------------------------------------------------------- analysis
@@ -60,6 +62,18 @@ def predicted_at(mon: MonitorStreams, t: np.ndarray) -> np.ndarray:
         tau = t[i] - mon.traj.t[k]
         for j in range(pos.shape[1]):
             out[i, j] = np.interp(tau, times, pos[:, j])
+    return out
+
+
+def commits(mon: MonitorStreams, t0: float = -np.inf, t1: float = np.inf) -> list[str]:
+    """The primitives bip_node committed to in [t0, t1] (receive time), in order: one entry
+    per commit (``bip/interaction`` going from no committed primitive to one)."""
+    series = getattr(mon, 'interaction', None)
+    out, prev = [], None
+    for rx, v in zip(series.rx, series.v) if series is not None else ():
+        if t0 <= rx <= t1 and v[2] is not None and v[2] != prev:
+            out.append(v[2])
+        prev = v[2]
     return out
 
 
@@ -94,6 +108,7 @@ def summarize(mon: MonitorStreams, t0: float, t1: float) -> dict:
         s['final_phase'] = float(ph[-1, 0]) if len(ph) else float('nan')
         s['max_phase'] = float(ph[:, 0].max()) if len(ph) else float('nan')
         s['interactions'] = sum(1 for v in mon.active.v if v)
+        s['committed'] = commits(mon, t0, t1)
         lat = np.asarray(mon.latency) * 1e3
         if lat.size:
             s['latency_ms_p50'] = float(np.percentile(lat, 50))

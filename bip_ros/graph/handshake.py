@@ -111,7 +111,8 @@ def _print_summary(s: dict, exits: dict, out: Path, files: list[Path]) -> None:
           f'{f("driver_rate_hz")} Hz (period p50 {f("driver_period_p50_ms", "{:.2f}")} ms, '
           f'p99 {f("driver_period_p99_ms", "{:.2f}")} ms)')
     print(f'phase: final {f("final_phase", "{:.3f}")}, max {f("max_phase", "{:.3f}")}; '
-          f'interactions started {s.get("interactions", 0)}')
+          f'interactions started {s.get("interactions", 0)}'
+          + (f'; committed to {", ".join(s["committed"])}' if s.get('committed') else ''))
     print(f'pressure tracking: measured vs reference RMSE {f("tracking_rmse_pa", "{:.0f}")} Pa '
           f'(max {f("tracking_max_pa", "{:.0f}")} Pa); measured vs predicted trajectory RMSE '
           f'{f("prediction_rmse_pa", "{:.0f}")} Pa over a span of '

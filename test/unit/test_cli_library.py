@@ -43,3 +43,26 @@ def test_bad_labelled_usage_is_one_line_exit_2(labelled, tmp_path, capsys):
     assert main(['simulate', '--out', str(tmp_path / 'x'), '--interaction', 'wave']) == 2
     assert main(['train', str(labelled / 'fist_bump'), '--label', 'a', str(labelled),
                  '--out', str(tmp_path / 'm.npz')]) == 2
+
+
+def test_handshake_interaction_sequence_sets_the_partners_sequence_and_repeat():
+    from bip_ros.cli.handshake import partner_params
+    from bip_ros.cli.main import build_parser
+    parse = build_parser().parse_args
+    args = parse(['handshake', '--interaction-sequence', 'fist_bump, high_five,handshake'])
+    assert partner_params(args) == {'interaction_sequence': ['fist_bump', 'high_five',
+                                                             'handshake'],
+                                    'repeat_after_s': 2.0}
+    args = parse(['handshake', '--interaction-sequence', 'high_five', '--repeat-after', '5'])
+    assert partner_params(args)['repeat_after_s'] == 5.0
+    assert partner_params(parse(['handshake'])) == {}
+
+
+@pytest.mark.parametrize('argv', [['--interaction-sequence', 'fist_bump,wave'],
+                                  ['--interaction-sequence', ','],
+                                  ['--repeat-after', '-1'],
+                                  ['--interaction-sequence', 'handshake', '--replay', '.']])
+def test_handshake_bad_sequence_options_are_one_line_errors(argv, capsys):
+    assert main(['handshake', *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('bip-ros: error:')

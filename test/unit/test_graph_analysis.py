@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bip_ros.graph.analysis import active_spans, predicted_at, summarize
+from bip_ros.graph.analysis import active_spans, commits, predicted_at, summarize
 from bip_ros.graph.monitor import Series
 
 
@@ -45,6 +45,18 @@ def streams() -> FakeStreams:
     s.latency = [0.001, 0.002, 0.003]
     s.diag = {'pam_driver: control loop': {'rate_hz': '500.0', 'period_p50_ms': '2.0'}}
     return s
+
+
+def test_commits_one_entry_per_commit_in_order_within_the_window(streams):
+    assert commits(streams) == [] and summarize(streams, 100.0, 110.0)['committed'] == []
+    names = ['handshake', 'fist_bump']
+    seq = [None, None, 'fist_bump', 'fist_bump', None, 'handshake', None, 'fist_bump']
+    streams.interaction = Series(rx=[100.0 + k for k in range(len(seq))], t=[],
+                                 v=[(names, np.array([0.5, 0.5]), c) for c in seq])
+    assert commits(streams) == ['fist_bump', 'handshake', 'fist_bump']
+    assert commits(streams, 103.0, 106.0) == ['handshake']   # a commit held over is not counted
+    assert summarize(streams, 100.0, 110.0)['committed'] == ['fist_bump', 'handshake',
+                                                              'fist_bump']
 
 
 def test_summary_numbers(streams):
