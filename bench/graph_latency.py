@@ -9,7 +9,14 @@ Targets: p99 <= 10 ms at 30 Hz publishing; driver mean rate >= 495 Hz.
 Each run is made with the driver's ``sim`` backend (sim_plant node, 500 Hz over DDS) and with
 its ``internal`` backend (plant inside the driver process), to show what the second 500 Hz
 process costs on a small machine.
+With ``--model`` (repeatable) every run is made with each model file, in turn within one
+invocation so their figures compare as ratios on a loaded machine; ``default`` is the bundled
+single-primitive model. A library model (several primitives) holds rest until it commits, so
+its trajectory rate counts from the first trajectory (the rate is over first..last received)
+and its latency includes the commit's one-off replay; the lines also give the primitive it
+committed to.
 Usage: python bench/graph_latency.py [--duration 10] [--backend sim|internal|both]
+                                     [--model default --model LIB.npz] [--repeats 1]
 """
 from __future__ import annotations
 
@@ -35,8 +42,10 @@ def bare_loop(stop: threading.Event, period: float = 0.002) -> np.ndarray:
     return np.diff(ts)
 
 
-def one(per_obs: bool, duration: float, backend: str = 'sim') -> dict:
-    g, mon = start_graph(RunOptions(speed='fast', per_observation=per_obs, backend=backend))
+def one(per_obs: bool, duration: float, backend: str = 'sim', model: str | None = None
+        ) -> dict:
+    g, mon = start_graph(RunOptions(speed='fast', per_observation=per_obs, backend=backend,
+                                    model=model))
     stop, out = threading.Event(), {}
     th = threading.Thread(target=lambda: out.setdefault('d', bare_loop(stop)))
     try:
@@ -60,13 +69,22 @@ def main() -> None:
     ap.add_argument('--duration', type=float, default=10.0)
     ap.add_argument('--backend', choices=('sim', 'internal', 'both'), default='both',
                     help='driver backend: sim_plant node (sim), in-process plant, or both')
+    ap.add_argument('--model', action='append', default=None,
+                    help="model file (repeatable; 'default': the bundled one, the default)")
+    ap.add_argument('--repeats', type=int, default=1,
+                    help='run every configuration this many times (interleaved)')
     a = ap.parse_args()
     backends = ('sim', 'internal') if a.backend == 'both' else (a.backend,)
-    for backend, per_obs in ((b, p) for b in backends for p in (False, True)):
-        s = one(per_obs, a.duration, backend)
+    models = a.model or ['default']
+    for _, backend, per_obs, model in ((r, b, p, m) for r in range(a.repeats) for b in backends
+                                       for p in (False, True) for m in models):
+        s = one(per_obs, a.duration, backend, None if model == 'default' else model)
         g = lambda k: s.get(k, float('nan'))  # noqa: E731
         mode = 'per observation' if per_obs else f'{RunOptions.publish_rate_hz:g} Hz'
-        print(f'[{backend}] publishing {mode}: hand->trajectory '
+        tag = '' if models == ['default'] else (
+            f' [{os.path.basename(model)}'
+            + (f' -> {",".join(s["committed"])}' if s.get('committed') else '') + ']')
+        print(f'[{backend}]{tag} publishing {mode}: hand->trajectory '
               f'latency p50 {g("latency_ms_p50"):.2f} ms p99 {g("latency_ms_p99"):.2f} ms | '
               f'rates hand {g("rate_hand_hz"):.1f} traj {g("rate_trajectory_hz"):.1f} ref '
               f'{g("rate_reference_hz"):.1f} driver {g("driver_rate_hz"):.1f} Hz | driver '

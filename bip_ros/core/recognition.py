@@ -71,7 +71,7 @@ from .library import PrimitiveLibrary
 from .model import BipModel
 from .reach import ReachConfig, ReachLikelihood
 
-__all__ = ['RecognitionConfig', 'Recogniser']
+__all__ = ['RecognitionConfig', 'Recogniser', 'commit_index']
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,7 @@ class RecognitionConfig:
     forgetting: float = 1.0              # lambda in (0, 1] (module doc)
     commit_probability: float = 0.999  # commit when a primitive's probability reaches this
     min_observations: int = 5            # ... and at least this many observations were seen
+    stable_samples: int = 1              # ... held by the same primitive this many in a row
     prior: tuple[float, ...] | None = None   # per primitive (normalised); None: uniform
     observation_std_m: float | None = 0.01   # likelihood noise (data units); None: each model's
     evidence: str = 'reach'              # 'reach': shape of the path (core.reach); 'filter'
@@ -100,6 +101,8 @@ class RecognitionConfig:
             raise ValueError('observation_std_m must be > 0 (or None)')
         if int(self.min_observations) < 1:
             raise ValueError('min_observations must be >= 1')
+        if int(self.stable_samples) < 1:
+            raise ValueError('stable_samples must be >= 1')
         if self.evidence not in ('reach', 'filter'):
             raise ValueError(f"evidence must be 'reach' or 'filter', got {self.evidence!r}")
         if int(self.start_samples) < 1 or int(self.smoothing_samples) < 1:
@@ -157,6 +160,7 @@ class Recogniser:
         self.last_log_likelihood = np.zeros(len(self.names))
         self.committed: int | None = None
         self.n_observations = 0
+        self._run, self._run_k = 0, -1      # observations in a row over the threshold, by whom
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -282,12 +286,15 @@ class Recogniser:
         return self._reach.log_likelihood(y, y0, arrived)
 
     def _maybe_commit(self) -> int | None:
-        if self.n_observations < int(self.config.min_observations):
-            return None
+        """The commit rule of :func:`commit_index`, one observation at a time."""
         k = int(np.argmax(self.scores))
         others = np.delete(self.scores, k) - self.scores[k]
         # P(k) >= c  <=>  sum_j exp(s_j - s_k) <= 1 / c
-        if float(np.exp(others).sum()) + 1.0 <= 1.0 / self.config.commit_probability:
+        above = float(np.exp(others).sum()) + 1.0 <= 1.0 / self.config.commit_probability
+        self._run = (self._run + 1 if k == self._run_k else 1) if above else 0
+        self._run_k = k if above else -1
+        if (self.n_observations >= int(self.config.min_observations)
+                and self._run >= int(self.config.stable_samples)):
             self.committed = k
             f = self.filters[k]
             if f is not self._lik_filters[k]:          # the tuned filter catches up
@@ -296,6 +303,25 @@ class Recogniser:
             self._seen = []
             return k
         return None
+
+
+def commit_index(probabilities: np.ndarray, commit_probability: float,
+                 min_observations: int = 5, stable_samples: int = 1) -> int | None:
+    """The observation (0-based row of ``probabilities``, (N, K) after each observation) at
+    which the commit rule fires: the most probable primitive has had a probability of at least
+    ``commit_probability`` on each of the last ``stable_samples`` observations (the same
+    primitive on each), and at least ``min_observations`` were seen; None if it never does.
+    ``stable_samples = 1`` is a plain threshold. What :class:`Recogniser` does online."""
+    p = np.asarray(probabilities, float)
+    run, last = 0, -1
+    for i, row in enumerate(p):
+        k = int(np.argmax(row))
+        above = bool(row[k] >= commit_probability)
+        run = (run + 1 if k == last else 1) if above else 0
+        last = k if above else -1
+        if i + 1 >= min_observations and run >= stable_samples:
+            return i
+    return None
 
 
 def _with_observation_noise(model: BipModel, std_m: float) -> BipModel:

@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from bip_ros.core.interaction import Interaction, InteractionConfig
-from bip_ros.core.recognition import Recogniser
+from bip_ros.core.recognition import Recogniser, commit_index
 from bip_ros.params import node_spec
 from bip_ros.sim.partner import Partner
 
@@ -59,16 +59,17 @@ class Trial:
         k = int(np.searchsorted(self.t, when + 1e-9, side='right')) - 1
         return None if k < 0 else self.names[int(np.argmax(self.probabilities[k]))]
 
-    def recommitted(self, commit_probability: float, min_observations: int = 5) -> 'Trial':
-        """This trial as a recogniser committing at ``commit_probability`` would have run it:
-        exact when the trial was run without commits (before its commit a recogniser's
-        probabilities do not depend on the threshold)."""
+    def recommitted(self, commit_probability: float, min_observations: int = 5,
+                    stable_samples: int = 1) -> 'Trial':
+        """This trial as a recogniser committing at ``commit_probability`` (held by the same
+        primitive for ``stable_samples`` observations, :func:`commit_index`) would have run
+        it: exact when the trial was run without commits (before its commit a recogniser's
+        probabilities do not depend on the commit rule)."""
         from dataclasses import replace
-        ok = np.flatnonzero((self.probabilities.max(1) >= commit_probability)
-                            & (np.arange(len(self.t)) >= min_observations - 1))
-        if ok.size == 0:
+        k = commit_index(self.probabilities, commit_probability, min_observations,
+                         stable_samples)
+        if k is None:
             return replace(self, committed_name=None, commit_s=None)
-        k = int(ok[0])
         return replace(self, committed_name=self.names[int(np.argmax(self.probabilities[k]))],
                        commit_s=float(self.t[k]))
 
@@ -143,10 +144,11 @@ class TrialSet:
     names: list[str]
     trials: list[Trial]
 
-    def recommitted(self, commit_probability: float, min_observations: int = 5) -> 'TrialSet':
-        """Every trial re-read at another commit threshold (:meth:`Trial.recommitted`)."""
-        return TrialSet(self.names, [tr.recommitted(commit_probability, min_observations)
-                                     for tr in self.trials])
+    def recommitted(self, commit_probability: float, min_observations: int = 5,
+                    stable_samples: int = 1) -> 'TrialSet':
+        """Every trial re-read with another commit rule (:meth:`Trial.recommitted`)."""
+        return TrialSet(self.names, [tr.recommitted(commit_probability, min_observations,
+                                                    stable_samples) for tr in self.trials])
 
     def accuracy(self, fractions: Sequence[float]) -> np.ndarray:
         """Share of trials whose answer at each fraction of the reach is right."""
