@@ -13,7 +13,11 @@ and the mean / p50 / p99 cost (ms) of one observation through the recogniser bef
 (every primitive's filter) and of the committed filter's update + roll-out.
 
     python bench/recognition.py MODEL [--partners 10] [--seed 100] [--forgetting 0.9,1.0]
-                                      [--commit 0.99,0.9999]
+                                      [--commit 0.99,0.9999] [--stable 1,3]
+
+``--stable`` gives the commit rule's ``stable_samples`` (``core.recognition.commit_index``:
+the same primitive over the threshold on that many observations in a row), each read off the
+same probabilities as the thresholds.
 
 Timings on shared VMs vary with CPU steal: compare the figures of one run as ratios.
 """
@@ -86,6 +90,9 @@ def main() -> None:
                     help='what the primitive probabilities weigh (core.recognition)')
     ap.add_argument('--commit', default='0.999,0.99,0.9999,0.999999',
                     help='commit probabilities (comma separated; the first is reported)')
+    ap.add_argument('--stable', default='1',
+                    help='stable_samples of the commit rule (comma separated; the first is '
+                         'reported)')
     ap.add_argument('--min-observations', type=int, default=5,
                     help='observations before a commit')
     ap.add_argument('--follow', action='store_true',
@@ -106,6 +113,7 @@ def main() -> None:
           f'(seed {args.seed}) x 3 speeds x {args.repetitions}; evidence {args.evidence}')
     first = None
     commits = [float(v) for v in args.commit.split(',') if v]
+    stables = [int(v) for v in args.stable.split(',') if v]
     for lam in [float(v) for v in args.forgetting.split(',') if v]:
         # run without commits, then read every threshold off the same probabilities
         rec = Recogniser(lib, config=RecognitionConfig(forgetting=lam, evidence=args.evidence,
@@ -117,13 +125,14 @@ def main() -> None:
             sets.append(('following partners',
                          held_out_follow_trials(rec, seed=args.seed, n_partners=args.partners)))
         for label, trials in sets:
-            for c in commits:
-                ts = trials.recommitted(c, args.min_observations)
-                _curve(ts, f'{label}, forgetting {lam:g}, commit at {c:g}')
-                first = first or (lam, c, ts)
-    lam, c, ts = first
-    print(f'\n## confusion (forgetting {lam:g}, commit at {c:g}): rows truth, columns '
-          'committed')
+            for c, k in ((c, k) for c in commits for k in stables):
+                ts = trials.recommitted(c, args.min_observations, k)
+                _curve(ts, f'{label}, forgetting {lam:g}, commit at {c:g}'
+                           + (f' held {k} samples' if k > 1 else ''))
+                first = first or (lam, c, k, ts)
+    lam, c, k, ts = first
+    print(f'\n## confusion (forgetting {lam:g}, commit at {c:g}, held {k}): rows truth, '
+          'columns committed')
     print(f'{"":>12} ' + ' '.join(f'{n:>10}' for n in ts.names) + f' {"none":>10}')
     for name, row in zip(ts.names, ts.confusion()):
         print(f'{name:>12} ' + ' '.join(f'{v:>10d}' for v in row))

@@ -218,3 +218,38 @@ def test_trial_answers_and_summaries_follow_their_definitions():
     # min_observations delays the commit even when the probability is there
     early = _trial('a', [[0.9999999, 1e-7]] * 4).recommitted(0.999, min_observations=3)
     assert early.commit_s == pytest.approx(0.7)
+
+
+def test_commit_index_needs_the_same_primitive_over_the_threshold_k_times_in_a_row():
+    from bip_ros.core.recognition import commit_index
+    hi_a, hi_b, low = [0.995, 0.005], [0.005, 0.995], [0.6, 0.4]
+    p = np.array([hi_a, hi_a, low, hi_a, hi_b, hi_b, hi_a, hi_a, hi_a])
+    assert commit_index(p, 0.99, 1, 1) == 0
+    assert commit_index(p, 0.99, 1, 2) == 1
+    assert commit_index(p, 0.99, 1, 3) == 8          # a dip (row 2) and a switch (4) restart it
+    assert commit_index(p, 0.99, 6, 2) == 5          # b held for rows 4, 5 (the 6th row)
+    assert commit_index(p, 0.99, 7, 2) == 7          # min_observations counts rows from 1
+    assert commit_index(p, 0.999, 1, 1) is None
+    assert commit_index(p, 0.99, 1, 4) is None
+
+
+@pytest.mark.parametrize('stable', [1, 4])
+def test_recogniser_commits_where_commit_index_reads_its_probabilities(library, stable):
+    from bip_ros.core.recognition import commit_index
+    lib, _ = library
+    y = _fresh(library, 'bow', seed=9)
+    free = Recogniser(lib, config=RecognitionConfig(forgetting=0.9, evidence='filter',
+                                                    min_observations=10**6))
+    probs = []
+    for t in range(y.shape[0]):
+        free.assimilate(y[t], 1.0 / RATE)
+        probs.append(free.probabilities)
+    want = commit_index(np.asarray(probs), 0.99, 5, stable)
+    assert want is not None
+    rec = Recogniser(lib, config=RecognitionConfig(forgetting=0.9, evidence='filter',
+                                                   commit_probability=0.99,
+                                                   stable_samples=stable))
+    got = next(t for t in range(y.shape[0]) if rec.assimilate(y[t], 1.0 / RATE) is not None)
+    assert got == want and rec.committed_name == 'bow'
+    with pytest.raises(ValueError):
+        RecognitionConfig(stable_samples=0).validate()
