@@ -56,6 +56,13 @@ a commit there is no filter to follow: the node keeps the robot at its rest post
 the filter evidence the threshold had to be 1 - 1e-6 for wrong commits of ~1 % (0.99: 17 %,
 0.9999: 6 %; the evidence of neighbouring observations is correlated, so the posterior is
 over-confident); the reach evidence commits at 0.999 (above).
+``stable_samples`` > 1 (:func:`commit_index`) asks the same primitive to stay over the
+threshold for that many observations in a row. It does not make commits earlier at equal
+safety (``bench/recognition.py --stable``, validation seed 200, 90 leading + 120 following new
+partners): the reach evidence rises nearly monotonically, so holding only delays. Following
+partners, wrong commits / median commit (fraction of the reach): 0.999 plain 0 % / 0.72;
+0.995 held 10 samples 0.83 % / 0.79; 0.99 plain 5 % / 0.50, held 10 1.67 % / 0.70. The
+default stays 1 (a plain threshold).
 Following the mixture instead would move the arm towards a wrong posture whenever the most
 probable primitive is wrong, which at 40 % of the reach is still ~1 interaction in 5.
 """
