@@ -6,8 +6,8 @@ each is completed (phase >= 0.95) and the robot is back at rest before the next 
 
 The model is trained for the session by the user's path (``bip-ros simulate --interaction all``
 then ``bip-ros train --labels-from-bags``) on 2 participants x 6 trajectories x 1 repetition
-per interaction: ~35 s on a loaded 2-core VM; on 36 new leading partners
-(``bench/recognition.py``) it commits to the right primitive in 36 of 36.
+per interaction: 33 s on the 2-core VM at load ~10, 100-115 s at load ~18; on 36 new leading
+partners (``bench/recognition.py``, seed 100) it commits to the right primitive in 36 of 36.
 Measured values are printed (``pytest -s``).
 """
 from __future__ import annotations
