@@ -8,6 +8,7 @@ smoother:
     beta: 0.2                   # [0, 4 - 2 alpha); the paper: 0.1
     max_rate_fraction: 0.5      # x max_rate_pa_per_s; < 1 keeps the driver's limiter idle
     compensate_lag: true        # sample ahead by the identified dead time + lag per muscle
+    tick_on_trajectory: true    # reference at once on a new trajectory, tick phase-locked to it
     lag_model_path: ''          # its control_lag; empty: the default model (else the plant's)
     trajectory_timeout_s: 1.0   # no new trajectory for this long: glide to rest
     require_tracking: true      # rest until /human/tracking is True

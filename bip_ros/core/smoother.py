@@ -28,8 +28,13 @@ class AlphaBetaSmoother:
         self.x = np.array(x0, dtype=float)
         self.v = np.zeros_like(self.x) if v0 is None else np.array(v0, dtype=float)
 
-    def step(self, target: np.ndarray, dt: float) -> np.ndarray:
-        """Advance by ``dt`` seconds towards ``target``; returns a copy of the new value."""
+    def step(self, target: np.ndarray, dt: float, nominal_dt: float | None = None) -> np.ndarray:
+        """Advance by ``dt`` seconds towards ``target``; returns a copy of the new value.
+
+        ``nominal_dt``: the period the gains are tuned for. A shorter step (an extra tick) uses
+        gains scaled to its length, ``1 - (1 - alpha)^(dt / nominal_dt)`` and
+        ``beta * dt / nominal_dt``, so the velocity correction stays ``beta / nominal_dt`` x the
+        residual and an early tick neither kicks the velocity nor overshoots."""
         target = np.asarray(target, dtype=float)
         if self.x is None:
             self.reset(target)
@@ -38,8 +43,12 @@ class AlphaBetaSmoother:
             raise ValueError(f'target has shape {target.shape}, smoother holds {self.x.shape}')
         if not (math.isfinite(dt) and dt > 0):
             return self.x.copy()
+        alpha, beta = self.alpha, self.beta
+        if nominal_dt is not None and 0.0 < dt < nominal_dt:
+            r = dt / nominal_dt
+            alpha, beta = 1.0 - (1.0 - alpha) ** r, beta * r
         pred = self.x + self.v * dt
         resid = target - pred
-        self.x = pred + self.alpha * resid
-        self.v = self.v + (self.beta / dt) * resid
+        self.x = pred + alpha * resid
+        self.v = self.v + (beta / dt) * resid
         return self.x.copy()

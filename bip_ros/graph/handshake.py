@@ -53,6 +53,7 @@ class RunOptions:
     smoother_params: dict = field(default_factory=dict)
     log_dir: str | None = None
     backend: str = 'sim'        # sim: sim_plant node over DDS; internal: plant inside the driver
+    keep_streams: bool = False  # also write out/streams.npz (graph.streams, bench/lag_graph.py)
 
 
 def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
@@ -159,6 +160,9 @@ def run_handshake(opts: RunOptions, out: Path) -> int:
     summary['domain_id'] = g.domain_id
     summary['orphans'] = g.group_members()
     files = plot_from_summary_monitor(mon, out)
+    if opts.keep_streams:
+        from bip_ros.graph.streams import save_streams
+        save_streams(mon, out / 'streams.npz')
     (out / 'summary.json').write_text(json.dumps(summary, indent=2))
     _print_summary(summary, exits, out, files)
     return 130 if interrupted else 0

@@ -32,7 +32,8 @@ def graph_lag_rows(speeds=('fast', 'normal', 'slow'), duration_s: float = 14.0,
             ab = {'alpha': 0.5, 'beta': 0.1} if paper else {}
             opts = RunOptions(duration_s=duration_s, speed=speed,
                               bip_params={'feasible_trajectory': on},
-                              smoother_params={'compensate_lag': on, **ab}, **rate)
+                              smoother_params={'compensate_lag': on, 'tick_on_trajectory': on,
+                                               **ab}, **rate)
             with contextlib.redirect_stdout(io.StringIO()):
                 run_handshake(opts, d)
             s = json.loads((d / 'summary.json').read_text())

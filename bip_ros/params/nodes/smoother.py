@@ -18,6 +18,9 @@ SPEC = NodeSpec('smoother', MUSCLE_PARAMS + (
     P('compensate_lag', 'bool', True, "sample each muscle's trajectory ahead by its identified "
       'dead time + lag (bip_ros.core.leadlag), so the measured pressure meets the prediction '
       'on time', dynamic=True),
+    P('tick_on_trajectory', 'bool', True, 'turn each new trajectory into a reference at once '
+      'and phase-lock the tick to the re-plans (else a fixed-rate timer: a re-plan reaches the '
+      'reference up to one period late)', read_only=True),
     P('lag_model_path', 'str', '', 'model file whose control_lag is used (bip-ros '
       'identify-lag); empty: the default model; without one: identified on the plant model',
       read_only=True),

@@ -14,6 +14,15 @@ It glides back to the rest pressures (same smoother and rate limit, target = res
 ``require_tracking``), or the trajectory is stale (no new one for ``trajectory_timeout_s``).
 It starts at rest. Rejected trajectories (wrong/missing/duplicate names, point lengths,
 NaN/inf, times not increasing, bad stamps, far out of range, floods) are dropped and counted.
+
+With ``tick_on_trajectory`` (the default) the tick is phase-locked to the re-plans: a new
+trajectory is turned into a reference at once (at most one such tick per 0.8 periods and
+none within 0.2 periods of the last tick: then at the first poll after it), and while
+trajectories stream the regular tick waits 1.25 periods for the next one. bip_node re-plans
+at the smoother's rate with an arbitrary phase, so without it each re-plan reached the
+reference 0-100 ms late (50 ms on average) and the graph's lag and RMSE depended on that
+phase (issue 13, ``bench/lag_graph.py``). The clock is a poll timer at ``POLLS_PER_TICK`` x
+``rate_hz``; the reference rate stays about ``rate_hz``, at most twice it.
 """
 from __future__ import annotations
 
@@ -32,12 +41,19 @@ from bip_ros.core.leadlag import sample_led
 from bip_ros.core.smoother import AlphaBetaSmoother
 from bip_ros.params.nodes.smoother import SPEC
 from bip_ros.ros.commander import SingleCommander
-from bip_ros.ros.convert import joint_state, now_sec, stamp_to_sec, trajectory_arrays
+from bip_ros.ros.convert import (joint_state, now_sec, sec_to_stamp, stamp_to_sec,
+                                 trajectory_arrays)
 from bip_ros.ros.declare import declare_params, muscle_set
 from bip_ros.ros.diagnostics import Diagnostics, RateMeter
 from bip_ros.ros.inputs import DropLog, InputSet, bool_data
 from bip_ros.ros.qos import COMMAND_QOS, RELIABLE_QOS, STATE_SUB_QOS
 from bip_ros.ros.runtime import run
+
+
+POLLS_PER_TICK = 5          # poll timer of tick_on_trajectory, per reference period
+EARLY_GAP = 0.2             # x period: no tick closer than this to the last one
+ARRIVAL_GAP = 0.8           # x period: at most one trajectory tick per this
+STREAM_WAIT = 1.25          # x period: the regular tick while trajectories stream
 
 
 def evaluate(times: np.ndarray, positions: np.ndarray, t: float) -> np.ndarray:
@@ -113,6 +129,9 @@ class Smoother(Node):
         self.published = 0
         self.last_reference = m.rest_pa.copy()
         self._last_tick: float | None = None
+        self.tick_on_trajectory = bool(p['tick_on_trajectory'])
+        self._pending = False               # a trajectory not yet turned into a reference
+        self._last_arrival_tick = -math.inf
         self.rate = RateMeter(50)
 
         self.pub = self.create_publisher(JointState, 'pam/reference', RELIABLE_QOS)
@@ -126,7 +145,10 @@ class Smoother(Node):
                               deliver=self._take_active)
         self.inputs.subscribe(Bool, 'human/tracking', STATE_SUB_QOS, validate=bool_data,
                               deliver=self._take_tracking)
-        self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
+        if self.tick_on_trajectory:
+            self.timer = self.create_timer(1.0 / (self.rate_hz * POLLS_PER_TICK), self._poll)
+        else:
+            self.timer = self.create_timer(1.0 / self.rate_hz, self._tick)
         self.diagnostics = Diagnostics(self, period)
         self.diagnostics.add('reference', self._diag)
         self.diagnostics.add_inputs(self.inputs)
@@ -161,6 +183,9 @@ class Smoother(Node):
     def _take_trajectory(self, traj: tuple[float, np.ndarray, np.ndarray]) -> None:
         self._traj = traj
         self._traj_rx = time.monotonic()
+        if self.tick_on_trajectory:
+            self._pending = True
+            self._poll()
 
     def _check_trajectory(self, msg: JointTrajectory) -> tuple[float, np.ndarray, np.ndarray]:
         fault = self.commander.check()
@@ -194,6 +219,25 @@ class Smoother(Node):
         return stamp, times, pos
 
     # ------------------------------------------------------------------ the 10 Hz tick
+    def _poll(self) -> None:
+        """``tick_on_trajectory``'s clock: tick for a pending trajectory, or when the period
+        (``STREAM_WAIT`` periods while trajectories stream) has passed."""
+        now = time.monotonic()
+        period = 1.0 / self.rate_hz
+        if self._last_tick is None:
+            self._tick()
+            return
+        gap = now - self._last_tick
+        if self._pending and gap >= EARLY_GAP * period \
+                and now - self._last_arrival_tick >= ARRIVAL_GAP * period:
+            self._last_arrival_tick = now
+            self._tick()
+            return
+        streaming = self._traj_rx is not None and now - self._traj_rx < 1.5 * period
+        due = (STREAM_WAIT if streaming else 1.0) * period - 0.5 * period / POLLS_PER_TICK
+        if gap >= due:
+            self._tick()
+
     def _target(self, now_mono: float, now_ros: float) -> np.ndarray:
         rest = self.muscles.rest_pa
         if self.commander.check():
@@ -222,8 +266,10 @@ class Smoother(Node):
         now = time.monotonic()
         dt = (1.0 / self.rate_hz) if self._last_tick is None else now - self._last_tick
         self._last_tick = now
-        target = self._target(now, now_sec(self))
-        x = self.ab.step(target, dt)
+        self._pending = False
+        now_ros = now_sec(self)         # the reference's stamp: read with the limiter's dt
+        target = self._target(now, now_ros)
+        x = self.ab.step(target, dt, 1.0 / self.rate_hz)
         if not np.all(np.isfinite(x)):      # never: defensive, restart from the output
             self.ab.reset(self.limiter.output)
             x = self.limiter.output
@@ -234,8 +280,7 @@ class Smoother(Node):
             self.ab.v = np.clip(self.ab.v, -self.limiter.max_rate_pa_s,
                                 self.limiter.max_rate_pa_s)
         self.last_reference = out
-        self.pub.publish(joint_state(self.muscles.names, out,
-                                            self.get_clock().now().to_msg()))
+        self.pub.publish(joint_state(self.muscles.names, out, sec_to_stamp(now_ros)))
         self.published += 1
         self.rate.tick(now)
 
