@@ -3,10 +3,12 @@
 
 Each run is one graph (sim_partner, ``graph.handshake.run_handshake``) with its streams kept
 (``streams.npz``); per run the lag / RMSE / outside numbers of the graph analysis and the parts
-of the residual (:mod:`bip_ros.graph.lag_parts`) are printed, then mean and spread per speed and
-setting. Settings: ``base`` (the graph before issue 13: features off, 3 Hz, alpha/beta
-0.5/0.1), ``on`` (the graph's defaults) and any ``name:key=value,...`` of bip_node (``b.``)
-or smoother (``s.``) parameters; ``prev``: the defaults with smoother ``tick_on_trajectory`` off (main before it), e.g. ``noanchor:b.anchor_on_reference=false``.
+of the residual (:mod:`bip_ros.graph.lag_parts`) are printed, then mean and spread per speed
+and setting. Settings: ``base`` (the graph before issue 13: features off, 3 Hz, alpha/beta
+0.5/0.1, fixed-rate tick), ``prev`` (the defaults with smoother ``tick_on_trajectory`` off),
+``on`` (the graph's defaults) and any ``name:key=value,...`` of bip_node (``b.``) or smoother
+(``s.``) parameters, e.g. ``noanchor:b.reference_anchor_tolerance_pa=0``. ``driver_hz`` is
+the driver loop's rate: a run far below 500 Hz was starved of CPU.
 
     python bench/lag_graph.py [--runs 3] [--speeds fast,normal,slow] [--settings base,on]
                               [--out DIR] [--analyse DIR]
@@ -81,6 +83,7 @@ def _row(d: Path, setting: str) -> dict:
     return {'lag_ms': 1e3 * s.get('lag_moving_s', np.nan),
             'rmse_kpa': 1e-3 * s.get('lag_rmse_pa', np.nan),
             'outside': s.get('lag_outside', 0), 'final_phase': s.get('final_phase', np.nan),
+            'driver_hz': s.get('driver_rate_hz', np.nan),   # < 450: a starved run
             **{k: v * 1e-3 for k, v in parts.items()}}
 
 

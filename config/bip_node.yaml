@@ -9,6 +9,7 @@ bip_node:
     publish_on_observation: false  # ... or after every hand observation (30 Hz)
     lookahead_s: 0.0             # trajectory starts this far ahead of the current phase
     feasible_trajectory: true    # project onto the reachable set (+ bip/trajectory_std)
+    reference_anchor_tolerance_pa: 15000.0 # start from /pam/reference when the robot is this far off the previous trajectory; 0: off
     trajectory_dt: 0.1           # point spacing: the smoother samples it at 10 Hz
     max_trajectory_points: 100   # 10 s at 0.1 s; building 100 points costs ~0.4 ms
     start_threshold_m: 0.05      # hand displacement that starts an interaction

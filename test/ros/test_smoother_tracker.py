@@ -196,3 +196,35 @@ def test_tracker_bridge_udp_to_right_hand_at_30_hz_then_tracking_false(tmp_path,
     assert not [t for t, _ in hands if t > lost[0] + 0.05]       # no samples once lost
     assert tb.drops.counts.get('udp:format', 0) >= 1
     SUMMARY.add('tracker_bridge: bad UDP packets', n_bad, tb.drops.total, 0, 0)
+
+
+def test_smoother_ticks_on_a_new_trajectory_at_most_once_per_period(smoother_rig):
+    """tick_on_trajectory: a new trajectory becomes a reference at once (synchronously, not
+    at the next timer tick); a burst of trajectories gives one such tick; a 30 Hz stream
+    keeps the reference rate within twice rate_hz (the driver's flood guard is 30 Hz)."""
+    s, node, pubs, refs, ex = smoother_rig
+    m = s.muscles
+    assert s.tick_on_trajectory
+    pubs['active'].publish(Bool(data=True))
+    pubs['tracking'].publish(Bool(data=True))
+    spin(ex, 0.5)
+    high = np.minimum(m.rest_pa + 50000.0, m.max_pa)
+    times = np.linspace(0.0, 3.0, 10)
+    traj = (now_sec(node), times, np.tile(high, (times.size, 1)))
+    s._last_tick = time.monotonic() - 0.15       # well past the early-tick gap
+    s._last_arrival_tick = -np.inf
+    n0 = s.published
+    s._take_trajectory(traj)
+    assert s.published == n0 + 1 and s.mode == 'follow'
+    for _ in range(5):                           # a burst: no further tick at once
+        s._take_trajectory(traj)
+    assert s.published == n0 + 1 and s._pending
+    n1, t0 = len(refs), time.monotonic()
+    while time.monotonic() - t0 < 2.0:
+        pubs['traj'].publish(_trajectory(node, m.names, high))
+        spin(ex, 1.0 / 30.0)
+    spin(ex, 0.2)
+    rate = (len(refs) - n1) / (time.monotonic() - t0)
+    print(f'\nreference rate under a 30 Hz trajectory stream: {rate:.1f} Hz')
+    assert rate <= 2.0 * s.rate_hz + 1.0
+    assert _max_rate_ratio(s, refs) <= 1.02

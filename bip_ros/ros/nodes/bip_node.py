@@ -78,6 +78,7 @@ class BipNode(LifecycleNode):
         super().__init__('bip_node', **kwargs)
         self.p = p = declare_params(self, SPEC, self._apply_params, check=check_workspace)
         self.muscles = muscle_set(p)
+        self.names_list = list(self.muscles.names)
         guard_transitions(self)         # an invalid transition is refused, not fatal
         self.model = None
         self.filter = None
@@ -162,7 +163,11 @@ class BipNode(LifecycleNode):
                                                         COMMAND_QOS)
         self.pub_traj_std = self.create_lifecycle_publisher(JointTrajectory, 'bip/trajectory_std',
                                                             RELIABLE_QOS)
-        self.shaper = TrajectoryShaper(ReachableSet.load(self.muscles), self.muscles.rest_pa)
+        self.shaper = self._make_shaper(model)
+        self.sub_reference = None
+        if self.shaper.tolerance_pa > 0:     # where the robot is: the anchor's check
+            self.sub_reference = self.create_subscription(
+                JointState, 'pam/reference', self._on_reference, RELIABLE_QOS)
         self.pub_phase = self.create_lifecycle_publisher(JointState, 'bip/phase', RELIABLE_QOS)
         self.pub_phase_array = self.create_lifecycle_publisher(   # deprecated layout
             Float64MultiArray, 'bip/phase_array', RELIABLE_QOS)
@@ -196,6 +201,9 @@ class BipNode(LifecycleNode):
                 self.destroy_lifecycle_publisher(pub)
         self.destroy_subscription(self.sub_hand)
         self.destroy_subscription(self.sub_tracking)
+        if self.sub_reference is not None:
+            self.destroy_subscription(self.sub_reference)
+            self.sub_reference = None
         self.destroy_service(self.srv_start)
         self.destroy_service(self.srv_reset)
         self.destroy_timer(self.supervise_timer)
@@ -279,7 +287,23 @@ class BipNode(LifecycleNode):
         if ev.samples:
             self._publish_phase()
 
+    def _make_shaper(self, model) -> TrajectoryShaper:
+        """The feasibility projection; its reference check leads by the median of the lag the
+        smoother compensates (the model's ``control_lag``, else the plant model's)."""
+        from bip_ros.sim.lag_id import resolve_lag
+        tol = float(self.p['reference_anchor_tolerance_pa'])
+        lead = float(np.median(resolve_lag(model, self.muscles).lead_s)) if tol > 0 else 0.0
+        return TrajectoryShaper(ReachableSet.load(self.muscles), self.muscles.rest_pa,
+                                lead_s=lead, tolerance_pa=tol)
+
     # ------------------------------------------------------------------ inputs
+    def _on_reference(self, msg: JointState) -> None:
+        """``/pam/reference`` (the smoother's output) for the anchor check; another muscle
+        order or length is ignored."""
+        if list(msg.name) == self.names_list and len(msg.position) == self.muscles.n:
+            self.shaper.observe_reference(stamp_to_sec(msg.header.stamp),
+                                          np.asarray(msg.position, float))
+
     @property
     def accepted(self) -> int:
         """Hand positions accepted so far."""
@@ -408,7 +432,8 @@ class BipNode(LifecycleNode):
             'phase': f.phase, 'phase_velocity': f.phase_velocity,
             'trajectory_rate_hz': self.traj_rate.rate(),
             'trajectory_ms_p50': float(np.percentile(b, 50)),
-            'trajectory_ms_p99': float(np.percentile(b, 99))}
+            'trajectory_ms_p99': float(np.percentile(b, 99)),
+            'reanchored': self.shaper.reanchored}
 
     def _clear_active(self) -> None:
         """Publish ``/bip/active`` False (latched) before the publisher goes, so no subscriber
