@@ -67,6 +67,8 @@ def test_published_trajectories_are_feasible_with_their_std_beside(make_rig):
         bad += int(mask.sum())
         total += mask.size
         prev = (stamp, times, pos)
+    print(f'\n{bad} / {total} samples outside; re-anchored on /pam/reference '
+          f'{rig.bip.shaper.reanchored} times')
     assert total > 1000 and bad == 0
     np.testing.assert_allclose(rig.traj[0][2][0], m.rest_pa, atol=1.0)   # starts from rest
     by_stamp = {s: (t, p) for s, t, p in rig.std}
