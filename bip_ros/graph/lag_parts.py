@@ -20,8 +20,10 @@ FOPDT of the chain reference -> measured pressure per muscle, fitted on the run 
 explains. Each part is reported as its RMS over the interaction and all muscles (they are not
 independent, so their squares need not add up to the total's). Also: the sensor noise
 (second differences of the measured pressure), the re-plan innovation (latest minus the
-previous trajectory over the latest one's span) and the anchor offset (each trajectory's first
-point against the measured pressure then).
+previous trajectory over the latest one's span), the anchor offset (each trajectory's first
+point against the measured pressure then) and ``upset_s``, the time the measured pressure was
+more than 15 kPa off the held reference (the driver not following: under CPU starvation its
+supervisor ramps to safe after a reference or state timeout, in any setting).
 
 ROS-free (the streams of :mod:`bip_ros.graph.streams`); used by ``bench/lag_graph.py``.
 """
@@ -34,6 +36,7 @@ from bip_ros.core.leadlag import fopdt_response, identify
 __all__ = ['graph_parts']
 
 DT = 0.01
+UPSET_PA = 15e3         # measured this far off the held reference: the driver is not following
 
 
 def _latest(keys: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -137,6 +140,9 @@ def graph_parts(st, lead_s: np.ndarray | None = None) -> dict:
            'smoother': _rms((f_ref - f_hold)[w]),
            'driver': _rms((meas - f_ref)[w]),
            'chain': _rms((f_ref - pred_rx)[w])}
+    # seconds the driver did not follow its reference (> UPSET_PA on some muscle): the
+    # supervisor's ramp to safe after a reference / state timeout of a CPU-starved run
+    out['upset_s'] = float(np.sum(np.max(np.abs(meas - ref), axis=1)[w] > UPSET_PA) * DT)
     sel = (st.state_t >= a) & (st.state_t <= b)
     d2 = np.diff(st.state[sel], 2, axis=0)
     out['noise'] = float(np.median(np.std(d2, axis=0))) / np.sqrt(6.0) if d2.size else np.nan
