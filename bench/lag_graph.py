@@ -84,7 +84,7 @@ def _row(d: Path, setting: str) -> dict:
             'rmse_kpa': 1e-3 * s.get('lag_rmse_pa', np.nan),
             'outside': s.get('lag_outside', 0), 'final_phase': s.get('final_phase', np.nan),
             'driver_hz': s.get('driver_rate_hz', np.nan),   # < 450: a starved run
-            **{k: v * 1e-3 for k, v in parts.items()}}
+            **{k: v if k.endswith(('_ms', '_s')) else v * 1e-3 for k, v in parts.items()}}
 
 
 def _fmt(vals: list[float]) -> str:

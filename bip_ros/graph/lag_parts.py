@@ -106,7 +106,8 @@ def _median_lag(t, x, y, moving) -> float:
 
 
 def graph_parts(st, lead_s: np.ndarray | None = None) -> dict:
-    """The parts (Pa, see the module doc) of one run's residual; ``lead_s`` (n,): the
+    """The parts (Pa; ``*_ms`` / ``*_s`` keys in ms / s, see the module doc) of one run's
+    residual; ``lead_s`` (n,): the
     smoother's feed-forward (None: no lead, ``compensate_lag`` off)."""
     n = len(st.names)
     lead = np.zeros(n) if lead_s is None else np.asarray(lead_s, float)
@@ -156,10 +157,10 @@ def graph_parts(st, lead_s: np.ndarray | None = None) -> dict:
         m0 = np.column_stack([np.interp(ts, st.state_t, st.state[:, j]) for j in range(n)])
         out['anchor'] = _rms(v0 - m0)
     moving = np.ptp(meas[w], axis=0) > 20e3
-    out['fit_lag_ms'] = 1e6 * float(np.median((lm.dead_time_s + lm.tau_s)[moving])) \
-        if moving.any() else np.nan         # x 1e-3 by the caller's kPa conversion
-    out['lead_ms'] = 1e6 * float(np.median(lead[moving])) if moving.any() else np.nan
+    out['fit_lag_ms'] = 1e3 * float(np.median((lm.dead_time_s + lm.tau_s)[moving])) \
+        if moving.any() else np.nan
+    out['lead_ms'] = 1e3 * float(np.median(lead[moving])) if moving.any() else np.nan
     for key, x, y in (('lag_tgt_ms', pred_rx, tgt_hold), ('lag_ref_ms', pred_rx, ref),
                       ('lag_fref_ms', pred_rx, f_ref), ('lag_meas_ms', pred_stamp, meas)):
-        out[key] = 1e6 * _median_lag(grid[w], x[w], y[w], moving)
+        out[key] = 1e3 * _median_lag(grid[w], x[w], y[w], moving)
     return out

@@ -38,7 +38,7 @@ def test_parts_of_a_chain_with_known_noise_and_no_replans():
     assert p['noise'] == pytest.approx(800.0, rel=0.15)
     assert 600.0 < p['driver'] < 1100.0             # the noise: the FOPDT explains the rest
     assert p['total'] > p['driver']                 # + the chain's lag (no lead)
-    assert 50.0 < p['lag_meas_ms'] * 1e-3 < 160.0   # dead time + tau + half the hold
+    assert 50.0 < p['lag_meas_ms'] < 160.0          # dead time + tau + half the hold
 
 
 def test_late_trajectories_show_as_timing():
