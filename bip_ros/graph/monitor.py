@@ -38,7 +38,7 @@ class Monitor:
         from std_msgs.msg import Bool
         from trajectory_msgs.msg import JointTrajectory
 
-        from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+        from bip_ros.ros.qos import LATCHED_QOS, OBSERVER_QOS, RELIABLE_QOS, SENSOR_QOS
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context, domain_id=int(domain_id),
@@ -58,7 +58,7 @@ class Monitor:
         # relative names: the graph's namespace is the monitor's (the default: /)
         n.create_subscription(PointStamped, 'human/right_hand', self._on_hand, SENSOR_QOS)
         n.create_subscription(JointState, 'bip/phase', self._on_phase, RELIABLE_QOS)
-        n.create_subscription(JointTrajectory, 'bip/trajectory', self._on_traj, COMMAND_QOS)
+        n.create_subscription(JointTrajectory, 'bip/trajectory', self._on_traj, OBSERVER_QOS)
         n.create_subscription(JointState, 'pam/reference', self._on_ref, RELIABLE_QOS)
         n.create_subscription(JointState, 'pam/state', self._on_state, SENSOR_QOS)
         n.create_subscription(Bool, 'bip/active', self._on_active, LATCHED_QOS)

@@ -27,6 +27,12 @@ STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
 #: keep last 1 (only the newest matters), volatile.
 COMMAND_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                          depth=1, durability=DurabilityPolicy.VOLATILE)
+#: Observers that must see every message of a command stream (the graph monitor, tests that
+#: check each published trajectory against the one before): reliable, keep last 50, volatile.
+#: A keep-last-1 reader drops a message whenever its executor falls one period behind.
+OBSERVER_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST, depth=50,
+                          durability=DurabilityPolicy.VOLATILE)
 #: Reliable streams where a short backlog is fine (/pam/reference, /bip/phase, /diagnostics),
 #: both ends: reliable, keep last 10, volatile (= the rclpy default profile).
 RELIABLE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,

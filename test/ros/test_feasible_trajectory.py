@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 from bip_ros.core.feasible import ReachableSet, outside_mask
 from bip_ros.ros.convert import now_sec, sec_to_stamp, stamp_to_sec, trajectory_arrays
 from bip_ros.ros.nodes.bip_node import BipNode
-from bip_ros.ros.qos import COMMAND_QOS, LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import LATCHED_QOS, OBSERVER_QOS, RELIABLE_QOS, SENSOR_QOS
 from bip_ros.sim.partner import Partner, PartnerConfig, lead_goal, make_participants
 
 
@@ -27,7 +27,7 @@ class Rig(NodeRig):
         self.tracking_pub = n.create_publisher(Bool, '/human/tracking', LATCHED_QOS)
         self.traj, self.std = [], []
         n.create_subscription(JointTrajectory, '/bip/trajectory', lambda m: self.traj.append(
-            (stamp_to_sec(m.header.stamp), *trajectory_arrays(m))), COMMAND_QOS)
+            (stamp_to_sec(m.header.stamp), *trajectory_arrays(m))), OBSERVER_QOS)
         n.create_subscription(JointTrajectory, '/bip/trajectory_std', lambda m: self.std.append(
             (stamp_to_sec(m.header.stamp), *trajectory_arrays(m))), RELIABLE_QOS)
 
