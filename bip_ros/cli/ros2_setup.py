@@ -28,7 +28,7 @@ __all__ = ['NODES', 'add_parser', 'cmd_ros2_setup', 'install_wrappers', 'remove_
 
 #: the node executables of the package (setup.py's console scripts of the same names)
 NODES = ('tracker_bridge', 'sim_partner', 'bip_node', 'smoother', 'pam_driver', 'sim_plant',
-         'recorder', 'replayer')
+         'recorder', 'replayer', 'trajectory_player')
 MARKER = Path('share') / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
 
 

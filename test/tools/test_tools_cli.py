@@ -35,8 +35,10 @@ def inputs_graph(colcon_ws, tmp_path_factory):
                        name=f'tb_{kind}')
     graph.run_node('recorder', '-p', f'out_dir:={graph.tmp / "rec"}')
     graph.run_node('replayer', '-p', 'autoplay:=false')
+    # a second pam/reference publisher would latch the driver's e-stop: its own topic here
+    graph.run_node('trajectory_player', '-r', 'pam/reference:=player/reference')
     names = ['bip_node', 'smoother', 'pam_driver', 'tb_point', 'tb_pose', 'tb_markers',
-             'recorder', 'replayer']
+             'recorder', 'replayer', 'trajectory_player']
     seen = te.probe(['nodes', *names, '--timeout', '120'], env, timeout=120)
     assert seen['ok'], seen
     yield graph
@@ -159,7 +161,7 @@ CYCLE = [('deactivate', 'inactive'), ('cleanup', 'unconfigured'), ('configure', 
          ('activate', 'active'), ('deactivate', 'inactive'), ('shutdown', 'finalized')]
 
 
-@pytest.mark.parametrize('node', ['bip_node', 'pam_driver'])
+@pytest.mark.parametrize('node', ['bip_node', 'pam_driver', 'trajectory_player'])
 def test_lifecycle_full_cycle(inputs_graph, node):
     """From active (autostart) through every transition to finalized, each one checked with
     ``ros2 lifecycle get``."""

@@ -11,6 +11,7 @@ BAD_PARAM = {
     'tracker_bridge': 'rate_hz:=-1.0', 'sim_partner': 'rate_hz:=-1.0',
     'bip_node': 'publish_rate_hz:=-1.0', 'smoother': 'rate_hz:=-5.0', 'pam_driver': 'rate_hz:=1.0',
     'sim_plant': 'rate_hz:=1.0', 'recorder': 'chunk_size:=1', 'replayer': 'rate:=0.0',
+    'trajectory_player': 'rate_hz:=0.5',
 }
 
 

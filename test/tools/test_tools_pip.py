@@ -12,10 +12,24 @@ import pytest
 import tools_env as te
 
 
+def _setup_py_nodes() -> tuple[str, ...]:
+    """setup.py's ``NODES`` list (its console scripts), read without running setup.py."""
+    import ast
+
+    tree = ast.parse((te.REPO / 'setup.py').read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, 'id', '') == 'NODES'
+                                                for t in node.targets):
+            return tuple(ast.literal_eval(node.value))
+    raise AssertionError('setup.py has no NODES list')
+
+
 def test_wrapper_names_match_setup_py():
+    """Every console script of setup.py gets a ros2 run wrapper (trajectory_player, used by
+    collect.launch.py, was missing) and the tests start every one."""
     from bip_ros.cli.ros2_setup import NODES, wrapper_text
 
-    assert tuple(NODES) == te.NODES
+    assert tuple(NODES) == _setup_py_nodes() == te.NODES
     text = wrapper_text('bip_node', '/usr/bin/python3')
     assert text.startswith('#!/usr/bin/python3\n') and 'bip_ros.ros.nodes.bip_node' in text
     compile(text, 'bip_node', 'exec')

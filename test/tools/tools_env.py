@@ -29,7 +29,7 @@ WHEELS = REPO.parent / 'shared' / 'tools' / 'ros2_jazzy_tools'
 BIN = Path(sys.executable).parent
 PROBE = Path(__file__).resolve().parent / 'graph_probe.py'
 NODES = ('tracker_bridge', 'sim_partner', 'bip_node', 'smoother', 'pam_driver', 'sim_plant',
-         'recorder', 'replayer')
+         'recorder', 'replayer', 'trajectory_player')
 SHM = Path('/dev/shm')
 _SHM_NAME = re.compile(r'^(sem\.)?fast(rtps|dds)_')
 _used_domains: set[int] = set()
