@@ -1,7 +1,8 @@
 """``ros2 launch bip_ros handshake.launch.py`` on the colcon workspace: the simulated graph
 reaches phase >= 0.95, then SIGINT (to the launch process or its whole process group, once or
 twice) ends every node with exit 0 and leaves no Fast DDS segment in /dev/shm; ``replay:=``
-plays the given bag. ``collect.launch.py`` (the demonstration-collection graph, sim plant and
+plays the given bag; ``namespace:=arm1`` (and ``-r __ns:=`` on a single node) leaves no topic of
+the graph global. ``collect.launch.py`` (the demonstration-collection graph, sim plant and
 sim partner) starts its nodes, its player accepts ``/trajectory_player/play``, and SIGINT ends
 it with exit 0.
 
@@ -125,6 +126,34 @@ def test_launch_replay_plays_the_given_bag(colcon_ws, make_graph, tmp_path):
     stop(proc, group=False, sigints=1)
     assert 'sim_partner' not in te.launch_started(proc.output())
     assert str(bag) in m.group(0), m.group(0)
+
+
+ROBOT_PREFIXES = ('/pam/', '/human/', '/bip/', '/tracker/')
+
+
+def test_namespace_moves_every_topic(colcon_ws, make_graph):
+    """``ros2 launch ... namespace:=arm1`` runs the handshake on ``/arm1/...`` and
+    ``ros2 run ... -r __ns:=/arm2`` moves a single node's topics: none of the graph's topics
+    stays global (before, ``/pam/*``, ``/human/*``, ``/bip/*`` did)."""
+    env = colcon_ws.env(te.fresh_domain())
+    graph = make_graph(env)
+    proc = start_handshake(colcon_ws, graph, 'namespace:=arm1')
+    bridge = graph.run_node('tracker_bridge', '-r', '__ns:=/arm2', '-p', 'input:=point',
+                            name='bridge_arm2')
+    phase = te.probe(['phase', '--min', '0.95', '--timeout', '150', '--topic',
+                      '/arm1/bip/phase'], env, timeout=150)
+    topics = te.ros2(['topic', 'list', '--no-daemon', '--spin-time', '5'], env).stdout.split()
+    bridge.sigint(group=True)
+    code, _ = stop(proc, group=False, sigints=1)
+    out = proc.output()
+    assert phase['ok'], f'{phase}\n{out[-4000:]}'
+    for topic in ('/arm1/pam/state', '/arm1/pam/reference', '/arm1/human/right_hand',
+                  '/arm1/bip/trajectory', '/arm1/bip/phase', '/arm2/human/right_hand',
+                  '/arm2/tracker/point'):
+        assert topic in topics, (topic, topics)
+    assert not [t for t in topics if t.startswith(ROBOT_PREFIXES)], topics
+    assert bridge.wait(timeout=60) == 0, bridge.output()
+    assert code == 0 and te.launch_exits(out) == {n: 0 for n in HANDSHAKE_NODES}, out[-4000:]
 
 
 def _play_until_accepted(env: dict[str, str], timeout_s: float) -> str:
