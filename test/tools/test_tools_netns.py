@@ -85,15 +85,34 @@ def test_two_hosts_handshake(colcon_ws, make_graph, two_hosts):
     probe = subprocess.run(_in(ns_r, [sys.executable, str(te.PROBE), 'phase', '--min', '0.9',
                                       '--timeout', '180']), env=env, capture_output=True,
                            text=True, timeout=240)
+    seen = ''
     if probe.returncode != 0:
+        seen = _endpoints(ns_r, env)         # discovery across the veth, or a stuck node?
         _abort_stuck(graph.procs)
-    assert probe.returncode == 0, f'{probe.stdout}\n{probe.stderr}\n{_logs(graph.procs)}'
+    assert probe.returncode == 0, \
+        f'{probe.stdout}\n{probe.stderr}\n{seen}\n{_logs(graph.procs)}'
     for proc in graph.procs:
         proc.sigint(group=True)
     codes = {p.log.name: p.wait(timeout=60) for p in graph.procs}
     if None in codes.values():
         _abort_stuck(graph.procs)
     assert set(codes.values()) == {0}, f'{codes}\n{_logs(graph.procs)}'
+
+
+def _endpoints(ns: str, env: dict[str, str]) -> str:
+    """What the robot side sees of the hand stream and the phase (``ros2 topic info -v``):
+    the replayer's publisher missing means discovery across the veth failed; present and
+    matched with no phase means bip_node is not processing (its stack follows)."""
+    out = []
+    for topic in ('/human/right_hand', '/bip/phase'):
+        try:
+            res = subprocess.run(_in(ns, [str(te.BIN / 'ros2'), 'topic', 'info', '-v',
+                                          '--no-daemon', '--spin-time', '5', topic]),
+                                 env=env, capture_output=True, text=True, timeout=90)
+            out.append(f'--- ros2 topic info -v {topic}\n{res.stdout}{res.stderr}')
+        except subprocess.TimeoutExpired:
+            out.append(f'--- ros2 topic info -v {topic}: timed out')
+    return '\n'.join(out)
 
 
 def _logs(procs) -> str:
