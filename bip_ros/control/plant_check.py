@@ -1,13 +1,13 @@
 """Measured pressures against the driver's own plant model: spoofed, frozen or replayed sensors,
 stuck valves and leaks are detected within a bounded time.
 
-The model is the plant that :mod:`bip_ros.sim.plant` simulates (the ``sim_plant`` parameters,
-``config/plant.yaml``): the valve command reaches the muscle after a dead time, through a
-play of half-width ``hysteresis_pa``, a first-order lag whose time constant is interpolated in
-pressure, choked-flow slew limits and the hard limits ``[0, supply]``. The driver's commands are
-known exactly; what is not known is *when* the plant applies each of them (DDS latency of the
-command and of the measurement, which the ``max_age`` checks bound). So :class:`PlantCheck`
-runs the model twice per muscle as an **envelope**:
+The model is the plant that :mod:`bip_ros.sim.plant` simulates (its parameters are
+:class:`bip_ros.params.plant.PlantParams`, ``config/plant.yaml``): the valve command reaches
+the muscle after a dead time, through a play of half-width ``hysteresis_pa``, a first-order lag
+whose time constant is interpolated in pressure, choked-flow slew limits and the hard limits
+``[0, supply]``. The driver's commands are known exactly; what is not known is *when* the plant
+applies each of them (DDS latency of the command and of the measurement, which the ``max_age``
+checks bound). So :class:`PlantCheck` runs the model twice per muscle as an **envelope**:
 
 - ``lower`` is driven by the smallest command of the window ``[t - dead_time - latency, t -
   dead_time]`` minus the play, ``upper`` by the largest plus the play. The lag + slew limit is
@@ -30,51 +30,13 @@ ROS-free; the driver feeds it from its 500 Hz tick (``bip_ros.ros.driver_plant``
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ['PlantModel', 'PlantCheck']
+from bip_ros.params.plant import PlantParams
 
-
-@dataclass(frozen=True)
-class PlantModel:
-    """The plant parameters the check needs (``sim_plant`` names, SI units)."""
-
-    dead_time_s: float
-    tau_pressure_pa: tuple[float, ...]
-    tau_s: tuple[float, ...]
-    max_fill_rate_pa_per_s: float
-    max_exhaust_rate_pa_per_s: float
-    hysteresis_pa: float
-    sensor_noise_std_pa: float
-    supply_pressure_pa: float
-
-    def __post_init__(self) -> None:
-        if len(self.tau_pressure_pa) != len(self.tau_s) or not self.tau_s:
-            raise ValueError('plant model: tau_pressure_pa and tau_s need equal, non-zero length')
-        if min(self.tau_s) <= 0:
-            raise ValueError('plant model: tau_s must be > 0')
-        for name in ('dead_time_s', 'hysteresis_pa', 'sensor_noise_std_pa'):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f'plant model: {name} must be finite and >= 0')
-        for name in ('max_fill_rate_pa_per_s', 'max_exhaust_rate_pa_per_s',
-                     'supply_pressure_pa'):
-            if not getattr(self, name) > 0:
-                raise ValueError(f'plant model: {name} must be > 0')
-
-    @classmethod
-    def from_params(cls, params: dict[str, Any]) -> 'PlantModel':
-        """The model among ``params`` (``sim_plant`` parameter names; others are ignored)."""
-        def num(v):
-            return tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else float(v)
-        names = cls.__dataclass_fields__
-        missing = [k for k in names if k not in params]
-        if missing:
-            raise ValueError(f'plant model: missing {", ".join(missing)}')
-        return cls(**{k: num(params[k]) for k in names})
+__all__ = ['PlantCheck']
 
 
 class PlantCheck:
@@ -85,7 +47,7 @@ class PlantCheck:
     tick; only new measurements count). :attr:`fault` is the latched fault line or None.
     """
 
-    def __init__(self, model: PlantModel, n: int, period_s: float, safe_pa,
+    def __init__(self, model: PlantParams, n: int, period_s: float, safe_pa,
                  margin_pa: float = 10000.0, samples: int = 10, latency_s: float = 0.3,
                  frozen_samples: int = 25, gap_s: float = 0.1, names=None,
                  step_cap_s: float = 0.05) -> None:

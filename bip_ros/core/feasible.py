@@ -77,12 +77,13 @@ class ReachableSet:
         """The shipped set: ``muscles`` (a ``MuscleSet``), the smoother's ``max_rate_fraction``
         (default: its configured value) and the plant's rates (``config/plant.yaml``)."""
         from bip_ros.params import load_node
-        plant = load_node('sim_plant', plant_path)
+        from bip_ros.params.plant import PlantParams
+        plant = PlantParams.load(plant_path)
         if rate_fraction is None:
             rate_fraction = float(load_node('smoother')['max_rate_fraction'])
         return cls.from_limits(muscles.min_pa, muscles.max_pa, muscles.max_rate_pa_s,
-                               rate_fraction, float(plant['max_fill_rate_pa_per_s']),
-                               float(plant['max_exhaust_rate_pa_per_s']))
+                               rate_fraction, float(plant.max_fill_rate_pa_per_s),
+                               float(plant.max_exhaust_rate_pa_per_s))
 
 
 def _steps(times: np.ndarray, anchor_dt: float | None) -> np.ndarray:

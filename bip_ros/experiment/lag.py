@@ -62,8 +62,8 @@ def summarize_runs(runs: list[RunLag], noise_pa: float | None = None,
     RMSE against the true pressure (NaN without one), outside
     share, mean TTC, minimum final phase, number of runs."""
     if noise_pa is None:
-        from bip_ros.params import load_node
-        noise_pa = float(load_node('sim_plant')['sensor_noise_std_pa'])
+        from bip_ros.params.plant import PlantParams
+        noise_pa = float(PlantParams.load().sensor_noise_std_pa)
     out: dict[str, dict[str, float]] = {}
     for speed in dict.fromkeys(r.speed for r in runs):
         rs = [r for r in runs if r.speed == speed]

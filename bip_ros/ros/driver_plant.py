@@ -28,9 +28,10 @@ import time
 
 import numpy as np
 
-from bip_ros.control.plant_check import PlantCheck, PlantModel
+from bip_ros.control.plant_check import PlantCheck
 from bip_ros.control.validation import ValidationError
-from bip_ros.params import ConfigError, load_node
+from bip_ros.params import ConfigError
+from bip_ros.params.plant import PlantParams
 from bip_ros.ros.commander import SingleCommander
 from bip_ros.ros.diagnostics import Diagnostics
 from bip_ros.ros.runtime import StartupError
@@ -62,7 +63,7 @@ class DriverPlant:
         if mode == 'on' or (mode == 'auto' and self.backend in ('sim', 'internal')):
             path = p['plant_check_file'] or None
             try:
-                model = PlantModel.from_params(load_node('sim_plant', path))
+                model = PlantParams.load(path)
                 self.plant_check = PlantCheck(
                     model, m.n, 1.0 / p['rate_hz'], m.rest_pa,
                     margin_pa=p['plant_check_margin_pa'],

@@ -9,12 +9,12 @@ import pytest
 
 from bip_ros.control.limits import clamp_valve, valve_bounds
 from bip_ros.control.pid import PidController, PidGains
-from bip_ros.control.plant_check import PlantCheck, PlantModel
+from bip_ros.control.plant_check import PlantCheck
 from bip_ros.params import MuscleSet, load_node
 from bip_ros.sim.plant import PamPlant, PlantParams
 
 M = MuscleSet.load()
-MODEL = PlantModel.from_params(load_node('sim_plant'))
+MODEL = PlantParams.load()
 DT = 0.002
 
 
@@ -167,10 +167,23 @@ def test_the_fault_is_latched_until_reset_and_the_status_names_it():
 def test_bad_model_or_settings_are_refused():
     params = dict(load_node('sim_plant'))
     with pytest.raises(ValueError, match='tau_s'):
-        PlantModel.from_params({**params, 'tau_s': [0.0, 0.1]})
+        PlantParams.from_params({**params, 'tau_s': [0.0, 0.1]})
     with pytest.raises(ValueError, match='missing'):
-        PlantModel.from_params({k: v for k, v in params.items() if k != 'dead_time_s'})
+        PlantParams.from_params({k: v for k, v in params.items() if k != 'dead_time_s'})
     with pytest.raises(ValueError):
         PlantCheck(MODEL, M.n, DT, M.rest_pa, samples=0)
     with pytest.raises(ValueError):
         PlantCheck(MODEL, M.n, 0.0, M.rest_pa)
+
+
+def test_the_check_and_the_simulator_read_one_plant_dataclass():
+    """One home for the plant's numbers: the simulator's parameters are the check's model, and
+    the reachable set's rates are the same file's."""
+    from bip_ros.core.feasible import ReachableSet
+    from bip_ros.params.plant import PlantParams as Home
+    import bip_ros.control.plant_check as pc
+    assert PlantParams is Home and not hasattr(pc, 'PlantModel')
+    reach = ReachableSet.load(M)
+    lim = np.asarray(M.max_rate_pa_s, float) * float(load_node('smoother')['max_rate_fraction'])
+    assert np.array_equal(reach.rise, np.minimum(lim, MODEL.max_fill_rate_pa_per_s))
+    assert np.array_equal(reach.fall, np.minimum(lim, MODEL.max_exhaust_rate_pa_per_s))

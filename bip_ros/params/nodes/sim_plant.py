@@ -1,6 +1,6 @@
 """sim_plant: the simulated valves and muscles at 500 Hz.
 
-The plant dynamics (``rate_hz`` ... ``seed``, :class:`bip_ros.sim.plant.PlantParams`) are
+The plant dynamics (``rate_hz`` ... ``seed``, :class:`bip_ros.params.plant.PlantParams`) are
 shipped in ``config/plant.yaml`` together with the sources of their orders of magnitude; the
 node's own settings in ``config/sim_plant.yaml``. Both files must equal these defaults
 (test/unit/test_params.py).
