@@ -75,7 +75,7 @@ bench: install
 # fresh run. One module: make mutation MUTANTS='bip_ros.io.bags.read.*'; MUTATION_JOBS: workers.
 MUTANTS ?= bip_ros.core.filter.* bip_ros.core.model.*validate__mutmut_* \
 	bip_ros.core.model.*load__mutmut_* bip_ros.core.model.*from_parts__mutmut_* \
-	bip_ros.core.model.x_read_header__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.* \
+	bip_ros.core.model.x_read_header__mutmut_* bip_ros.core.model.x_read_npz__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.* \
 	bip_ros.io.bags.read.*
 MUTATION_JOBS ?= 1
 mutation: $(VENV)/.deps

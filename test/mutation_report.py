@@ -25,10 +25,11 @@ EQUIVALENTS_FILE = Path('docs/MUTATION.md')
 # (module label, meta file under the mutants dir, fnmatch patterns of the mutant names counted).
 MODULES = [
     ('filter (core/filter.py)', 'bip_ros/core/filter.py.meta', ['bip_ros.core.filter.*']),
-    ('model validation (core/model.py validate, load, from_parts, read_header)',
+    ('model validation (core/model.py validate, load, from_parts, read_header, read_npz)',
      'bip_ros/core/model.py.meta',
      ['bip_ros.core.model.*validate__mutmut_*', 'bip_ros.core.model.*load__mutmut_*',
-      'bip_ros.core.model.*from_parts__mutmut_*', 'bip_ros.core.model.x_read_header__mutmut_*']),
+      'bip_ros.core.model.*from_parts__mutmut_*', 'bip_ros.core.model.x_read_header__mutmut_*',
+      'bip_ros.core.model.x_read_npz__mutmut_*']),
     ('limiter (control/limits.py)', 'bip_ros/control/limits.py.meta', ['bip_ros.control.limits.*']),
     ('watchdog (control/watchdog.py)', 'bip_ros/control/watchdog.py.meta',
      ['bip_ros.control.watchdog.*']),

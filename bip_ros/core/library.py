@@ -14,7 +14,6 @@ any readable version) loads as a library of one, named by its ``info['interactio
 """
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from .model import FORMAT_NAME as MODEL_FORMAT
-from .model import BipModel, ModelError, read_header
+from .model import BipModel, ModelError, read_npz, write_npz
 
 __all__ = ['LIBRARY_FORMAT', 'LIBRARY_VERSION', 'DEFAULT_NAME', 'PrimitiveLibrary',
            'load_library']
@@ -83,34 +82,19 @@ class PrimitiveLibrary:
     # ------------------------------------------------------------------ file
     def save(self, path: str | Path) -> Path:
         """Write the library to exactly ``path``. A library of one is still a library file."""
-        path = Path(path)
         header = {'format': LIBRARY_FORMAT, 'format_version': LIBRARY_VERSION,
                   'primitives': [{'name': n, 'header': m.header()}
                                  for n, m in zip(self.names, self.models)]}
         arrays = {f'p{i}.{k}': v for i, m in enumerate(self.models)
                   for k, v in m.arrays().items()}
-        raw = json.dumps(header, sort_keys=True).encode()
-        tmp = path.with_name(path.name + '.tmp')
-        with open(tmp, 'wb') as fh:
-            np.savez(fh, header=np.frombuffer(raw, dtype=np.uint8), **arrays)
-        tmp.replace(path)
-        return path
+        return write_npz(path, header, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> 'PrimitiveLibrary':
         """A library file, or a single-model file as a library of one; any problem is a
         one-line :class:`ModelError`."""
         path = Path(path)
-        if not path.is_file():
-            raise ModelError(f'{path}: no such model file')
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: np.array(data[k]) for k in data.files}
-        except Exception as exc:  # noqa: BLE001 - zip/npy errors of every kind
-            raise ModelError(f'{path}: not a bip_ros model file ({type(exc).__name__})') from None
-        if 'header' not in arrays:
-            raise ModelError(f'{path}: model file lacks header')
-        header = read_header(arrays['header'], path)
+        header, arrays = read_npz(path)
         fmt = header.get('format') if isinstance(header, dict) else None
         if fmt == MODEL_FORMAT:
             model = BipModel.load(path)

@@ -326,13 +326,7 @@ class BipModel:
 
     def save(self, path: str | Path) -> Path:
         """Write the model to exactly ``path`` (no extension added)."""
-        path = Path(path)
-        header = json.dumps(self.header(), sort_keys=True).encode()
-        tmp = path.with_name(path.name + '.tmp')
-        with open(tmp, 'wb') as fh:
-            np.savez(fh, header=np.frombuffer(header, dtype=np.uint8), **self.arrays())
-        tmp.replace(path)
-        return path
+        return write_npz(path, self.header(), self.arrays())
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The model's arrays as saved (everything else is in :meth:`header`)."""
@@ -343,17 +337,7 @@ class BipModel:
     def load(cls, path: str | Path) -> 'BipModel':
         """Load and validate a model file; any problem is a one-line :class:`ModelError`."""
         path = Path(path)
-        if not path.is_file():
-            raise ModelError(f'{path}: no such model file')
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: np.array(data[k]) for k in data.files}
-        except Exception as exc:  # noqa: BLE001 - zip/npy errors of every kind
-            raise ModelError(f'{path}: not a bip_ros model file ({type(exc).__name__}: '
-                             f'{str(exc).splitlines()[0] if str(exc) else "unreadable"})') from None
-        if 'header' not in arrays:
-            raise ModelError(f'{path}: model file lacks header')
-        header = read_header(arrays['header'], path)
+        header, arrays = read_npz(path)
         if not isinstance(header, dict) or header.get('format') != FORMAT_NAME:
             raise ModelError(f'{path}: not a bip_ros model file (format {header.get("format")!r})'
                              if isinstance(header, dict) else f'{path}: bad model header')
@@ -400,6 +384,35 @@ class BipModel:
 
 
 # ---------------------------------------------------------------------- helpers
+def write_npz(path: str | Path, header: dict, arrays: dict[str, np.ndarray]) -> Path:
+    """Write ``header`` (JSON with sorted keys, as the uint8 array ``header``) and ``arrays``
+    to exactly ``path``, through ``<path>.tmp`` and a rename: the one writer of model and
+    library files (:mod:`bip_ros.core.library`)."""
+    path = Path(path)
+    raw = json.dumps(header, sort_keys=True).encode()
+    tmp = path.with_name(path.name + '.tmp')
+    with open(tmp, 'wb') as fh:
+        np.savez(fh, header=np.frombuffer(raw, dtype=np.uint8), **arrays)
+    tmp.replace(path)
+    return path
+
+
+def read_npz(path: Path) -> tuple[object, dict[str, np.ndarray]]:
+    """The parsed JSON header and every array of a model or library file (no pickles); any
+    problem reading it is a one-line :class:`ModelError`. The format is the caller's to check."""
+    if not path.is_file():
+        raise ModelError(f'{path}: no such model file')
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: np.array(data[k]) for k in data.files}
+    except Exception as exc:  # noqa: BLE001 - zip/npy errors of every kind
+        raise ModelError(f'{path}: not a bip_ros model file ({type(exc).__name__}: '
+                         f'{str(exc).splitlines()[0] if str(exc) else "unreadable"})') from None
+    if 'header' not in arrays:
+        raise ModelError(f'{path}: model file lacks header')
+    return read_header(arrays['header'], path), arrays
+
+
 def read_header(raw: np.ndarray, source) -> object:
     """The JSON header stored as a uint8 array; :class:`ModelError` when it does not parse."""
     try:

@@ -253,3 +253,42 @@ def test_recogniser_commits_where_commit_index_reads_its_probabilities(library, 
     assert got == want and rec.committed_name == 'bow'
     with pytest.raises(ValueError):
         RecognitionConfig(stable_samples=0).validate()
+
+
+def _members(path):
+    import zipfile
+    with zipfile.ZipFile(path) as z:
+        return {n: z.read(n) for n in z.namelist()}
+
+
+def test_model_and_library_files_keep_their_byte_layout(library, tmp_path):
+    """Both file kinds go through one npz writer and reader (``core/model.py``): the shipped
+    model re-saves member for member byte-identical, and a library written by hand in the
+    documented layout loads and re-saves to the same bytes."""
+    import json
+    from pathlib import Path
+    shipped = Path(__file__).resolve().parents[2] / 'models' / 'default_model.npz'
+    resaved = BipModel.load(shipped).save(tmp_path / 'model.npz')
+    assert _members(resaved) == _members(shipped)
+    lib, _ = library
+    header = {'format': 'bip_ros.library', 'format_version': 1,
+              'primitives': [{'name': n, 'header': m.header()}
+                             for n, m in zip(lib.names, lib.models)]}
+    arrays = {f'p{i}.{k}': v for i, m in enumerate(lib.models) for k, v in m.arrays().items()}
+    raw = np.frombuffer(json.dumps(header, sort_keys=True).encode(), dtype=np.uint8)
+    with open(tmp_path / 'hand.npz', 'wb') as fh:
+        np.savez(fh, header=raw, **arrays)
+    back = PrimitiveLibrary.load(tmp_path / 'hand.npz')
+    assert back.names == lib.names
+    assert np.array_equal(back['bow'].cov_w, lib['bow'].cov_w)
+    assert _members(back.save(tmp_path / 'again.npz')) == _members(tmp_path / 'hand.npz')
+    assert not (tmp_path / 'again.npz.tmp').exists()
+
+
+def test_an_unreadable_library_file_is_one_line_with_the_reason(tmp_path):
+    bad = tmp_path / 'lib.npz'
+    bad.write_bytes(b'PK\x03\x04 not really a zip')
+    with pytest.raises(ModelError, match=r'^.*lib\.npz: not a bip_ros model file \(BadZipFile: '):
+        PrimitiveLibrary.load(bad)
+    with pytest.raises(ModelError, match='no such model file'):
+        PrimitiveLibrary.load(tmp_path / 'none.npz')
