@@ -15,8 +15,11 @@ import numpy as np
 if TYPE_CHECKING:
     from bip_ros.graph.monitor import Series
 
-__all__ = ['MonitorStreams', 'predicted_at', 'active_spans', 'commits', 'summarize',
-           'lag_summary']
+__all__ = ['MonitorStreams', 'predicted_at', 'active_spans', 'in_spans', 'ENGAGE_S', 'commits',
+           'summarize', 'lag_summary']
+
+#: an interaction's first second is not scored against the prediction (the smoother engaging)
+ENGAGE_S = 1.0
 
 
 class MonitorStreams(Protocol):
@@ -91,6 +94,17 @@ def active_spans(mon: MonitorStreams, t_end: float) -> list[tuple[float, float]]
     return spans
 
 
+def in_spans(t: np.ndarray, spans: list[tuple[float, float]], skip_s: float = ENGAGE_S,
+             ) -> np.ndarray:
+    """Mask of the times ``t`` inside one of ``spans``, from ``skip_s`` after its start: the
+    samples :func:`summarize` scores the prediction on (with a prediction at them)."""
+    t = np.asarray(t)
+    mask = np.zeros(len(t), bool)
+    for a, b in spans:
+        mask |= (t >= a + skip_s) & (t <= b)
+    return mask
+
+
 def summarize(mon: MonitorStreams, t0: float, t1: float) -> dict:
     """Rates, final phase, tracking errors and latency over the receive window [t0, t1]."""
     with mon.lock:
@@ -125,10 +139,7 @@ def summarize(mon: MonitorStreams, t0: float, t1: float) -> dict:
             pred = predicted_at(mon, st_t)
             good = np.all(np.isfinite(pred), axis=1)
             spans = active_spans(mon, t1)
-            in_active = np.zeros(len(st_t), bool)
-            for a, b in spans:
-                in_active |= (st_t >= a + 1.0) & (st_t <= b)   # 1 s for the smoother to engage
-            sel = good & in_active
+            sel = good & in_spans(st_t, spans)
             if sel.any():
                 e = st[sel] - pred[sel]
                 span = np.ptp(pred[sel], axis=0)

@@ -8,7 +8,6 @@ earlier bag byte-identical, the interrupted demonstration re-recorded.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import signal
@@ -20,9 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from graph_harness import running_graph, scored_samples, tree_hash
+
 from bip_ros import paths
-from bip_ros.graph.analysis import active_spans, predicted_at, summarize
-from bip_ros.graph.handshake import RunOptions, start_graph
+from bip_ros.graph.analysis import summarize
+from bip_ros.graph.handshake import RunOptions
 
 pytestmark = pytest.mark.graph
 
@@ -42,14 +43,6 @@ def _manifest(session: Path) -> dict:
     return json.loads((session / 'manifest.json').read_text())
 
 
-def _tree_hash(path: Path) -> str:
-    h = hashlib.sha256()
-    for f in sorted(p for p in path.rglob('*') if p.is_file()):
-        h.update(str(f.relative_to(path)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
-
-
 def _prior_mean_rmse(mon, model_path: Path, t1: float) -> float:
     """RMSE of the measured pressures against the prior mean trajectory at the filter's phase,
     on the samples ``summarize`` scores the prediction on."""
@@ -57,17 +50,10 @@ def _prior_mean_rmse(mon, model_path: Path, t1: float) -> float:
     model = BipModel.load(model_path)
     mean = model.mean_trajectory(201)[:, model.controlled_idx]
     grid = np.linspace(0.0, 1.0, 201)
+    st_t, st, _, sel = scored_samples(mon, t1)
     with mon.lock:
-        st_t, st = np.asarray(mon.state.t), np.vstack(mon.state.v)
         ph_t = np.asarray(mon.phase.t)
         ph = np.asarray([v[0] for v in mon.phase.v])
-        pred = predicted_at(mon, st_t)
-        spans = active_spans(mon, t1)
-    sel = np.all(np.isfinite(pred), axis=1)
-    in_active = np.zeros(len(st_t), bool)
-    for a, b in spans:
-        in_active |= (st_t >= a + 1.0) & (st_t <= b)
-    sel &= in_active
     phase = np.interp(st_t[sel], ph_t, ph)
     prior = np.column_stack([np.interp(phase, grid, mean[:, j]) for j in range(mean.shape[1])])
     return float(np.sqrt(np.mean((st[sel] - prior) ** 2)))
@@ -98,9 +84,9 @@ def test_collect_train_handshake(tmp_path):
     assert f'{len(passed)} demonstration(s) used' in r.stdout
     assert (tmp_path / 'out' / 'model_demonstrations.png').stat().st_size > 10_000
     # the handshake graph with that model
-    g, mon = start_graph(RunOptions(model=str(model), speed='normal',
-                                    log_dir=str(tmp_path / 'logs')))
-    try:
+    with running_graph(RunOptions(model=str(model), speed='normal',
+                                  log_dir=str(tmp_path / 'logs'))) as run:
+        mon = run.mon
         t0 = time.time()
         reached = mon.wait_for(lambda m: bool(m.phase.v) and max(v[0] for v in m.phase.v)
                                >= 0.95, 30.0)
@@ -108,9 +94,6 @@ def test_collect_train_handshake(tmp_path):
         t1 = time.time()
         s = summarize(mon, t0, t1)
         prior = _prior_mean_rmse(mon, model, t1)
-    finally:
-        mon.close()
-        g.stop()
     print(f'handshake with the session model: max phase {s["max_phase"]:.3f}, prediction '
           f'RMSE {s.get("prediction_rmse_pa", float("nan")):.0f} Pa, prior mean {prior:.0f} Pa')
     assert reached and s['max_phase'] >= 0.95
@@ -150,14 +133,14 @@ def test_sigkill_mid_demonstration_then_resume(tmp_path):
     # resumed collect stops them (stop_leftover_graph) before it moves that bag aside
     first = done[0]
     first_bag = session / first['bag']
-    before = _tree_hash(first_bag)
+    before = tree_hash(first_bag)
     interrupted = active
     r = _collect(session)
     print(r.stdout[-3000:], r.stderr[-2000:])
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
     assert f'{interrupted}: interrupted during attempt 1; re-recording' in r.stdout
     assert 'node process(es) a killed session left running' in r.stdout
-    assert _tree_hash(first_bag) == before
+    assert tree_hash(first_bag) == before
     m = _manifest(session)
     by_id = {d['id']: d for d in m['demonstrations']}
     assert all(d['status'] == 'passed' for d in by_id.values()), by_id

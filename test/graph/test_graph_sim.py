@@ -8,7 +8,6 @@ partner who never moves. Tolerances are printed with the measured values (``pyte
 """
 from __future__ import annotations
 
-import hashlib
 import signal
 import subprocess
 import sys
@@ -18,8 +17,10 @@ import warnings
 import numpy as np
 import pytest
 
-from bip_ros.graph.analysis import active_spans, predicted_at, summarize
-from bip_ros.graph.handshake import RunOptions, start_graph
+from graph_harness import running_graph, scored_samples, tree_hash
+
+from bip_ros.graph.analysis import summarize
+from bip_ros.graph.handshake import RunOptions
 from bip_ros.params import MuscleSet
 
 pytestmark = pytest.mark.graph
@@ -33,14 +34,6 @@ PREDICTION_VS_REST = 0.4
 REST_TOL_PA = 15_000.0
 #: bip_node is killed once a muscle is this far from rest (or the phase is past 0.5)
 KILL_DEV_PA = 20_000.0
-
-
-def _hash_tree(path):
-    h = hashlib.sha256()
-    for f in sorted(p for p in path.rglob('*') if p.is_file()):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
 
 
 def _wait_active(mon, value, timeout_s, after=0.0):
@@ -64,17 +57,8 @@ def _near_peak(mon, rest, since):
 
 def _rest_rmse(mon, rest, t1):
     """RMSE against the predicted trajectory of a robot that stays at ``rest``, on the samples
-    ``summarize(mon, t0, t1)`` scores the measured pressures on (/pam/state stamps in the active
-    spans, from 1 s after each start, where a prediction exists)."""
-    with mon.lock:
-        st_t = np.asarray(mon.state.t)
-        pred = predicted_at(mon, st_t)
-        spans = active_spans(mon, t1)
-    sel = np.all(np.isfinite(pred), axis=1)
-    in_active = np.zeros(len(st_t), bool)
-    for a, b in spans:
-        in_active |= (st_t >= a + 1.0) & (st_t <= b)
-    sel &= in_active
+    ``summarize(mon, t0, t1)`` scores the measured pressures on."""
+    _, _, pred, sel = scored_samples(mon, t1)
     return float(np.sqrt(np.mean((pred[sel] - rest) ** 2))) if sel.any() else float('nan')
 
 
@@ -82,8 +66,8 @@ def test_graph_with_sim_partner(tmp_path):
     rest = MuscleSet.load().rest_pa
     rec_dir = tmp_path / 'recordings'
     opts = RunOptions(speed='fast', log_dir=str(tmp_path / 'logs'))
-    g, mon = start_graph(opts)
-    try:
+    with running_graph(opts) as run:
+        g, mon = run.g, run.mon
         g.start('recorder', {'out_dir': str(rec_dir), 'participant': 'P01', 'speed': 'fast',
                              'trajectory_id': 'graph', 'repetition': '1'})
         t0 = time.time()
@@ -106,7 +90,7 @@ def test_graph_with_sim_partner(tmp_path):
         ok, msg = mon.call('/recorder/stop')
         assert ok, msg
         bag1 = rec_dir / 'demo_001'
-        hash1 = _hash_tree(bag1)
+        hash1 = tree_hash(bag1)
         # --- reset, new interaction
         t_reset = time.time()
         assert mon.call('/bip_node/reset')[0]
@@ -120,7 +104,7 @@ def test_graph_with_sim_partner(tmp_path):
         assert mon.wait_for(lambda m: _near_peak(m, rest, t_act), 15), \
             'the reach never got near its peak'
         assert mon.call('/recorder/stop')[0]
-        hash2 = _hash_tree(rec_dir / 'demo_002')
+        hash2 = tree_hash(rec_dir / 'demo_002')
         assert mon.call('/recorder/start')[0]
         with mon.lock:
             p_kill = mon.state.v[-1].copy()
@@ -148,16 +132,14 @@ def test_graph_with_sim_partner(tmp_path):
         print(f'killed recorder: demo_003 recovered {len(rec3.state_t)} state, '
               f'{len(rec3.hand_t)} hand messages')
         assert len(rec3.state_t) > 50
-        assert _hash_tree(bag1) == hash1 and _hash_tree(rec_dir / 'demo_002') == hash2
+        assert tree_hash(bag1) == hash1 and tree_hash(rec_dir / 'demo_002') == hash2
         # --- restart bip_node: a new interaction works
         g.start('bip_node', {}, name='bip_node_2')
         time.sleep(4.0)
         t_restart = time.time()
         assert mon.call('/sim_partner/restart', 20)[0]
         assert _wait_active(mon, True, 20, after=t_restart), 'no interaction after restart'
-    finally:
-        mon.close()
-        exits = g.stop()
+    exits = run.exits
     print('exit codes:', exits)
     assert g.group_members() == []
     killed = {'bip_node', 'recorder'}
@@ -179,16 +161,14 @@ def test_graph_with_sim_partner(tmp_path):
 
 def test_partner_who_never_moves_leaves_robot_at_rest(tmp_path):
     rest = MuscleSet.load().rest_pa
-    g, mon = start_graph(RunOptions(speed='none', log_dir=str(tmp_path / 'logs')))
-    try:
+    with running_graph(RunOptions(speed='none', log_dir=str(tmp_path / 'logs'))) as run:
+        mon = run.mon
         t0 = time.time()
         time.sleep(6.0)
         s = summarize(mon, t0, time.time())
         with mon.lock:
             st = np.vstack([v for t, v in zip(mon.state.rx, mon.state.v) if t > t0])
-    finally:
-        mon.close()
-        exits = g.stop()
+    exits, g = run.exits, run.g
     dev = float(np.max(np.abs(st - rest)))
     print(f'\nstill partner: {s["interactions"]} interactions, max |p - rest| {dev:.0f} Pa')
     assert s['interactions'] == 0 and s['n_trajectories'] == 0

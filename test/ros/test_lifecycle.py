@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from driver_harness import ReferenceFeed, driver_overrides
 from node_harness import NodeRig, spin
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -18,7 +19,6 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from bip_ros.sim.loopback_io import LoopbackValveIO
-from bip_ros.control.watchdog import SafetyState
 from bip_ros.params import MuscleSet
 from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
 from bip_ros.ros.nodes.bip_node import BipNode
@@ -63,14 +63,12 @@ class BrokenIO(LoopbackValveIO):
         raise RuntimeError('bus fault')
 
 
-class Bench(NodeRig):
+class Bench(ReferenceFeed, NodeRig):
     """A driver with autostart off (driven by the test), a reference publisher and a
     /pam/valve_command recorder on one executor."""
 
     def __init__(self, valve_io=None, backend='internal', **params):
-        overrides = [Parameter('autostart', value=False), Parameter('backend', value=backend),
-                     Parameter('recover_hold_s', value=0.2), Parameter('ramp_time_s', value=0.5)]
-        overrides += [Parameter(k, value=v) for k, v in params.items()]
+        overrides = driver_overrides(autostart=False, backend=backend, **params)
         super().__init__(name='lifecycle_test')
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
         self.sensor_pub = self.node.create_publisher(JointState, '/pam/sensor', SENSOR_QOS)
@@ -78,26 +76,6 @@ class Bench(NodeRig):
         self.node.create_subscription(JointState, '/pam/valve_command',
                                       self.valve_msgs.append, SENSOR_QOS)
         self.driver = self.add(PamDriver(valve_io, parameter_overrides=overrides))
-
-    def publish_refs(self, values, seconds):
-        end, nxt = time.monotonic() + seconds, 0.0
-        while time.monotonic() < end:
-            if time.monotonic() >= nxt:
-                self.ref_pub.publish(joint_state(MUSCLES.names, values,
-                                                 sec_to_stamp(now_sec(self.node))))
-                nxt = time.monotonic() + 0.1
-            self.ex.spin_once(timeout_sec=0.005)
-
-    def follow(self, values, timeout=6.0):
-        """References at 10 Hz until the driver follows them (state OK, target there)."""
-        d = self.driver
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.publish_refs(values, 0.1)
-            if (d.supervisor.state is SafetyState.OK and d.last_target is not None
-                    and np.allclose(d.last_target, values, atol=1.0)):
-                return True
-        return False
 
 
 

@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pytest
 
+from driver_harness import ReferenceFeed, driver_overrides
 from node_harness import FaultSummary, NodeRig, call, spin
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -29,17 +29,14 @@ def ros(ros_context):
     SUMMARY.print_table('pam_driver')
 
 
-class Rig(NodeRig):
+class Rig(ReferenceFeed, NodeRig):
     """A driver, a test node publishing /pam/reference (and /pam/sensor for backend sim),
     and a record of every tick (target, valve command) taken from the control thread."""
 
     def __init__(self, backend='internal', **params):
-        overrides = [Parameter('backend', value=backend), Parameter('recover_hold_s', value=0.2),
-                     Parameter('ramp_time_s', value=0.5)]
         if backend == 'sim':    # the test's /pam/sensor is a constant: a frozen sensor, which
             params.setdefault('plant_check', 'off')  # the plant check would rightly trip on
-        overrides += [Parameter(k, value=v) for k, v in params.items()]
-        self.driver = PamDriver(parameter_overrides=overrides)
+        self.driver = PamDriver(parameter_overrides=driver_overrides(backend=backend, **params))
         super().__init__(name='pam_driver_test')
         self.m = self.driver.muscles
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
@@ -63,25 +60,6 @@ class Rig(NodeRig):
         t = now_sec(self.node) if stamp is None else stamp
         return joint_state(self.m.names if names is None else names, values,
                                   sec_to_stamp(t))
-
-    def publish_refs(self, values, seconds, rate=10.0):
-        end = time.monotonic() + seconds
-        nxt = time.monotonic()
-        while time.monotonic() < end:
-            if time.monotonic() >= nxt:
-                self.ref_pub.publish(self.ref_msg(values))
-                nxt += 1.0 / rate
-            self.ex.spin_once(timeout_sec=0.005)
-
-    def follow_until_ok(self, values, timeout=5.0):
-        """Publish ``values`` at 10 Hz until the supervisor is OK (a CPU stall on a loaded
-        machine can trip the watchdogs for a moment; that is the intended behaviour)."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.publish_refs(values, 0.1)
-            if self.driver.supervisor.state is SafetyState.OK:
-                return True
-        return False
 
     def stall_allowance(self, t0, t1):
         """Seconds by which loop periods above the limiter's max_dt_s stretched [t0, t1]

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import rclpy
 
+from driver_harness import ReferenceFeed, driver_overrides
 from node_harness import NodeRig, call, spin
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
@@ -38,7 +39,7 @@ def ros(ros_context):
     yield
 
 
-class Bench(NodeRig):
+class Bench(ReferenceFeed, NodeRig):
     """An active driver (internal backend), the graph's reference publisher (the test node)
     and an attacker node with its own publisher, on one executor."""
 
@@ -48,10 +49,8 @@ class Bench(NodeRig):
         self.attacker = self.add(rclpy.create_node('attacker'))
         self.bad_pub = None
         self.token = token_path
-        self.driver = self.add(PamDriver(parameter_overrides=[
-            Parameter('autostart', value=False), Parameter('backend', value='internal'),
-            Parameter('recover_hold_s', value=0.2), Parameter('ramp_time_s', value=0.5),
-            Parameter('operator_token_path', value=str(token_path))]))
+        self.driver = self.add(PamDriver(parameter_overrides=driver_overrides(
+            autostart=False, operator_token_path=str(token_path))))
         self.targets = []
         self.driver.tick_hook = lambda now, target, cmd, state: self.targets.append(target)
         assert self.driver.trigger_configure() == SUCCESS
@@ -69,16 +68,6 @@ class Bench(NodeRig):
                                                      sec_to_stamp(now + 0.04)))
                 nxt = time.monotonic() + 0.1
             self.ex.spin_once(timeout_sec=0.005)
-
-    def follow(self, values, timeout=6.0):
-        d = self.driver
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.publish(values, 0.1)
-            if (d.supervisor.state is SafetyState.OK and d.last_target is not None
-                    and np.allclose(d.last_target, values, atol=1.0)):
-                return True
-        return False
 
 
 @pytest.fixture

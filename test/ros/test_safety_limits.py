@@ -17,6 +17,7 @@ import time
 import numpy as np
 import pytest
 
+from driver_harness import ReferenceFeed, driver_overrides
 from node_harness import NodeRig
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -40,14 +41,12 @@ def ros(ros_context):
     yield
 
 
-class DriverRig(NodeRig):
+class DriverRig(ReferenceFeed, NodeRig):
     """An internal-backend driver, a /pam/reference publisher and a per-tick record of the
     valve command and the plant's true and measured pressures (from the control thread)."""
 
     def __init__(self, valve_io=None, **params):
-        overrides = [Parameter('backend', value='internal'),
-                     Parameter('recover_hold_s', value=0.2)]
-        overrides += [Parameter(k, value=v) for k, v in params.items()]
+        overrides = driver_overrides(**{'ramp_time_s': None, **params})   # the default ramp
         self.driver = PamDriver(valve_io=valve_io, parameter_overrides=overrides)
         super().__init__(name='safety_limits_test')
         self.ref_pub = self.node.create_publisher(JointState, '/pam/reference', RELIABLE_QOS)
@@ -61,23 +60,8 @@ class DriverRig(NodeRig):
         with self._lock:
             self.rows.append((cmd.copy(), io.plant.true_pressure, io._meas.copy(), state))
 
-    def publish_refs(self, values, seconds, rate=10.0):
-        end = nxt = time.monotonic()
-        end += seconds
-        while time.monotonic() < end:
-            if time.monotonic() >= nxt:
-                self.ref_pub.publish(joint_state(MUSCLES.names, values,
-                                                 sec_to_stamp(now_sec(self.node))))
-                nxt += 1.0 / rate
-            self.ex.spin_once(timeout_sec=0.005)
-
     def follow_until_ok(self, values, timeout=8.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.publish_refs(values, 0.1)
-            if self.driver.supervisor.state is SafetyState.OK:
-                return True
-        return False
+        return super().follow_until_ok(values, timeout)
 
 
 @pytest.fixture

@@ -20,13 +20,12 @@ import numpy as np
 import pytest
 import rclpy
 
+from driver_harness import ReferenceFeed, driver_overrides
 from node_harness import NodeRig, spin
 from rclpy.lifecycle import TransitionCallbackReturn
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from bip_ros.control.watchdog import SafetyState
 from bip_ros.params import MuscleSet
 from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp, stamp_to_sec
 from bip_ros.ros.diagnostics import Diagnostics
@@ -43,7 +42,7 @@ def ros(ros_context):
     yield
 
 
-class SensorBench(NodeRig):
+class SensorBench(ReferenceFeed, NodeRig):
     """sim_plant -> (relay: spoof / stick a valve) -> pam_driver (backend sim), one executor;
     a per-tick record of (time, true pressures, measured as the driver saw them, state)."""
 
@@ -69,10 +68,8 @@ class SensorBench(NodeRig):
             (time.monotonic(), np.asarray(msg.position, float))), SENSOR_QOS)
         self.stall_s = 0.0                  # > 0: the driver's next tick stalls this long
         self.sensor_rows: list[tuple] = []  # (sim_plant's stamp, measured) as relayed
-        self.driver = self.add(PamDriver(parameter_overrides=[
-            Parameter('autostart', value=False), Parameter('backend', value='sim'),
-            Parameter('recover_hold_s', value=0.2), Parameter('ramp_time_s', value=0.5),
-            Parameter('operator_token_path', value=str(token_path))]))
+        self.driver = self.add(PamDriver(parameter_overrides=driver_overrides(
+            autostart=False, backend='sim', operator_token_path=str(token_path))))
         self.rows: list[tuple] = []
         self.driver.tick_hook = self._hook
         done = []
@@ -103,22 +100,10 @@ class SensorBench(NodeRig):
         self.valve_pub.publish(msg)
 
     def publish(self, values, seconds, until=None):
-        end, nxt = time.monotonic() + seconds, 0.0
-        while time.monotonic() < end:
-            if time.monotonic() >= nxt:
-                self.ref_pub.publish(joint_state(M.names, values,
-                                                 sec_to_stamp(now_sec(self.node))))
-                nxt = time.monotonic() + 0.1
-            self.ex.spin_once(timeout_sec=0.002)
-            if until is not None and until():
-                return True
-        return until() if until is not None else True
+        return self.publish_refs(values, seconds, until=until, step=0.002)
 
     def follow(self, values, timeout=20.0):
-        d = self.driver
-        return self.publish(values, timeout, until=lambda: (
-            d.supervisor.state is SafetyState.OK and d.last_target is not None
-            and np.allclose(d.last_target, values, atol=1.0)))
+        return super().follow(values, timeout, step=0.002)
 
 
 @pytest.fixture
