@@ -235,10 +235,7 @@ def start_collection_graph(bags_dir: Path, library: Path, domain_id: int | None 
         _pgid_file(g.log_dir).write_text(str(g.pgid))
         link = GraphLink(g.domain_id)
         ready = link.wait_ready(startup_timeout_s)
-        dead = [n for n, a in g.alive().items() if not a]
-        if dead or not ready:
-            why = f'exited: {", ".join(dead)}' if dead else 'driver/recorder/player not up'
-            raise GraphError(f'collection graph did not start ({why}); logs in {g.log_dir}')
+        g.require_started(ready, 'driver/recorder/player not up', 'collection graph', GraphError)
     except BaseException:
         if link is not None:
             link.close()

@@ -116,10 +116,7 @@ def start_collection(opts: CollectionOptions):
                           m.diag.get('pam_driver: safety', {}).get('state') == 'ok' and
                           m.diag.get('trajectory_player: player', {}).get('lifecycle')
                           == 'active', opts.startup_timeout_s)
-        dead = [n for n, a in g.alive().items() if not a]
-        if dead or not ok:
-            why = f'exited: {", ".join(dead)}' if dead else 'driver or player not ready'
-            raise RuntimeError(f'collection graph did not start ({why}); logs in {g.log_dir}')
+        g.require_started(ok, 'driver or player not ready', 'collection graph')
     except BaseException:
         mon.close()
         g.stop()

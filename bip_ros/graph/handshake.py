@@ -89,10 +89,7 @@ def start_graph(opts: RunOptions) -> tuple[Graph, Monitor]:
                           (m.hand.rx or opts.replay) and m.reference.rx and
                           m.diag.get('pam_driver: safety', {}).get('state') == 'ok',
                           opts.startup_timeout_s)
-        dead = [n for n, a in g.alive().items() if not a]
-        if dead or not ok:
-            why = f'exited: {", ".join(dead)}' if dead else 'no driver state/bip_node seen'
-            raise RuntimeError(f'graph did not start ({why}); logs in {g.log_dir}')
+        g.require_started(ok, 'no driver state/bip_node seen')
         srv = '/replayer/start' if opts.replay else '/sim_partner/restart'
         good, msg = mon.call(srv)
         if not good:

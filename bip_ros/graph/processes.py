@@ -147,6 +147,15 @@ class Graph:
     def alive(self) -> dict[str, bool]:
         return {n: c.proc.poll() is None for n, c in self.children.items()}
 
+    def require_started(self, ready: bool, not_ready: str, what: str = 'graph',
+                        error: type[Exception] = RuntimeError) -> None:
+        """Raise ``error`` when a node has exited (naming them) or, all alive, when ``ready``
+        is false (saying ``not_ready``); the message ends with the log folder."""
+        dead = [n for n, a in self.alive().items() if not a]
+        if dead or not ready:
+            why = f'exited: {", ".join(dead)}' if dead else not_ready
+            raise error(f'{what} did not start ({why}); logs in {self.log_dir}')
+
     def stop(self, timeout_s: float = 8.0) -> dict[str, int | None]:
         """SIGINT every child, wait, then SIGTERM and SIGKILL stragglers; clean shared memory.
 

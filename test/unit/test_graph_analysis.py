@@ -97,3 +97,27 @@ def test_plots_from_recorded_streams(streams, tmp_path):
     files = plot_from_summary_monitor(streams, tmp_path / 'plots')
     assert [f.name for f in files] == ['hand.png', 'phase.png', 'pressures.png']
     assert all(f.stat().st_size > 0 for f in files)
+
+
+def test_in_spans_scores_from_one_second_after_each_start():
+    from bip_ros.graph.analysis import ENGAGE_S, in_spans
+    t = np.array([0.5, 1.0, 1.9, 2.0, 2.5, 3.0, 3.1, 6.0, 7.5])
+    mask = in_spans(t, [(1.0, 3.0), (6.0, 8.0)])
+    assert ENGAGE_S == 1.0
+    assert mask.tolist() == [False, False, False, True, True, True, False, False, True]
+    assert in_spans(t, []).tolist() == [False] * len(t)
+    assert in_spans(t, [(0.0, 1.0)], skip_s=0.0).tolist()[:3] == [True, True, False]
+
+
+def test_a_graph_that_did_not_start_names_the_exited_nodes_or_the_reason(tmp_path):
+    from bip_ros.graph.errors import GraphError
+    from bip_ros.graph.processes import Child, Graph
+    g = Graph(domain_id=42, log_dir=tmp_path)
+    g.require_started(True, 'unused')                       # nothing exited, ready: no error
+    with pytest.raises(RuntimeError, match=rf'^graph did not start \(not up\); logs in {tmp_path}$'):
+        g.require_started(False, 'not up')
+    done = subprocess.Popen([sys.executable, '-c', 'pass'])
+    done.wait()
+    g.children['pam_driver'] = Child('pam_driver', [], done, tmp_path / 'pam_driver.log')
+    with pytest.raises(GraphError, match=r'^collection graph did not start \(exited: pam_driver\)'):
+        g.require_started(True, 'unused', 'collection graph', GraphError)
