@@ -318,8 +318,15 @@ def render_markdown(summary: dict, exp, analysis, n_test: int, elapsed: float,
              *_hand_section(),
              *_claims_section(a.claims),
              *_fair_section(getattr(a, 'fair', None), a.claims),
-             *lag_markdown(summary.get('lag')),
-             *_temporal_section(list(temporal)),
-             *recognition_markdown(summary.get('recognition')),
+             *_optional_sections(summary, temporal),
              *_notes(exp.graph)]
     return '\n'.join(lines)
+
+
+def _optional_sections(summary: dict, temporal) -> list[str]:
+    """The optional sections after the claims, in report order: one row per section, its
+    writer and its data; a writer returns [] when its section has no data (not run)."""
+    sections = ((lag_markdown, summary.get('lag')),
+                (_temporal_section, list(temporal)),
+                (recognition_markdown, summary.get('recognition')))
+    return [line for write, data in sections for line in write(data)]
