@@ -64,6 +64,22 @@ def _max_rate_ratio(s, refs):
     return worst
 
 
+def _record_limiter(s):
+    """Wrap the smoother's limiter: a list that gets each tick's largest |change| over the
+    rate limit times the dt the limiter itself was given (capped as the limiter caps it)."""
+    lim, apply, ratios = s.limiter, s.limiter.apply, []
+
+    def recording(target, dt):
+        before = lim.output.copy()
+        out = apply(target, dt)
+        used = min(dt, lim.max_dt_s)
+        if used > 0:
+            ratios.append(float(np.max(np.abs(out - before) / (lim.max_rate_pa_s * used))))
+        return out
+    lim.apply = recording
+    return ratios
+
+
 def test_smoother_follows_then_glides_to_rest_when_inactive_within_the_rate_limit(smoother_rig):
     s, node, pubs, refs, ex = smoother_rig
     m = s.muscles
@@ -219,6 +235,7 @@ def test_smoother_ticks_on_a_new_trajectory_at_most_once_per_period(smoother_rig
     for _ in range(5):                           # a burst: no further tick at once
         s._take_trajectory(traj)
     assert s.published == n0 + 1 and s._pending
+    steps = _record_limiter(s)
     n1, t0 = len(refs), time.monotonic()
     while time.monotonic() - t0 < 2.0:
         pubs['traj'].publish(_trajectory(node, m.names, high))
@@ -227,4 +244,7 @@ def test_smoother_ticks_on_a_new_trajectory_at_most_once_per_period(smoother_rig
     rate = (len(refs) - n1) / (time.monotonic() - t0)
     print(f'\nreference rate under a 30 Hz trajectory stream: {rate:.1f} Hz')
     assert rate <= 2.0 * s.rate_hz + 1.0
-    assert _max_rate_ratio(s, refs) <= 1.02
+    # The rate limit in the limiter's own dt (early ticks are 20-80 ms apart, so the 2 % that
+    # _max_rate_ratio allows between the header stamps and the limiter's monotonic dt is a
+    # few ms there, less than one descheduling of the test under CPU steal).
+    assert len(steps) > 10 and max(steps) <= 1.0 + 1e-9
