@@ -47,7 +47,7 @@ from bip_ros.params import node_spec
 from .filter import (Rollout, _basis_groups, check_false_alarm, default_stillness_false_alarm,
                      process_noise, resolve_phase_accel_noise, rollout_grid)
 from .model import BipModel
-from .stillness import HeldSamples, rest_regions
+from .stillness import HeldSamples, PauseWatch, replay_onset, rest_regions
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
@@ -165,6 +165,8 @@ class EnsembleBipFilter:
         self._A = X
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
+        # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
+        self._pause = PauseWatch(self._rest) if self._rest.enabled else None
         self._end_ref: np.ndarray | None = None
         self._end_still = False
         self.time = 0.0
@@ -216,8 +218,14 @@ class EnsembleBipFilter:
 
     @property
     def phase_velocity(self) -> float:
-        """The mean phase velocity; 0 while the filter waits for the hand to move."""
-        return 0.0 if self.waiting else float(self._mu[1])
+        """The mean phase velocity; 0 while the filter waits for the hand to move
+        or holds a pause (:class:`bip_ros.core.stillness.PauseWatch`)."""
+        return 0.0 if self.waiting or self.paused else float(self._mu[1])
+
+    @property
+    def paused(self) -> bool:
+        """Is the partner stopped in the reach (phase held)?"""
+        return self._pause is not None and self._pause.paused
 
     @property
     def phase_std(self) -> float:
@@ -250,7 +258,7 @@ class EnsembleBipFilter:
             raise ValueError(f'dt must be a finite number >= 0, got {dt}')
         if dt == 0:
             return
-        if self.waiting:                     # the phase is held until the hand moves
+        if self.waiting or self.paused:      # the phase is held until the hand moves
             self.time += dt
             return
         mu, A = self._mu, self._A
@@ -265,8 +273,8 @@ class EnsembleBipFilter:
             mean = noise.mean(axis=0)
             mu[:2] += mean
             A[:, :2] += noise - mean
+        self.time += dt                      # the end-rest floor at the new clock
         self._clip()
-        self.time += dt
 
     def _predicted_observations(self) -> np.ndarray:
         """``h(s_i)`` of every member, scaled units ``(E, D_o)``."""
@@ -290,6 +298,10 @@ class EnsembleBipFilter:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
             self._start_at_onset()
+        elif self._pause is not None:
+            self._t_end += self._pause.observe(self.time, y, float(self._mu[0]))
+            if self._pause.paused:
+                return                       # stopped in the reach: nothing to learn
         if self._mu[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
@@ -342,24 +354,14 @@ class EnsembleBipFilter:
 
     def _start_at_onset(self) -> None:
         """As :meth:`BipFilter._start_at_onset`: replay the held observations."""
-        held, now = self._held, self.time
-        self.waiting, self._held = False, None
-        mu = self._mu
-        start = float(mu[0])
-        onset = max(start, self._rest.onset_phase)
-        v0 = self.model.phase_velocity_mean
-        long_wait = held.waited_long(now, start, onset, v0)
-        for dt, y, at_start in held.replay(now, start, onset, v0):
-            self.predict(dt)
-            if y is not None:
-                self._update(y, at_start)
+        mu, v0 = self._mu, self.model.phase_velocity_mean
+        long_wait, onset = replay_onset(self, self._rest, v0)
         if long_wait:
             mu[0], mu[1] = max(mu[0], onset), max(mu[1], v0)
             sd, sd0 = self.phase_velocity_std, math.sqrt(self.model.phase_velocity_var)
             if 0 < sd < sd0:
                 self._A[:, 1] *= sd0 / sd
-        self.time = now
-        self._t_end = self._rest.end_time(now, float(mu[0]), v0)
+        self._t_end = self._rest.end_time(self.time, float(mu[0]), v0)
 
     def _clip(self) -> None:
         """Every member's phase into [0, 1], phase velocity to >= min_phase_velocity, and in

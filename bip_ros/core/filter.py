@@ -45,7 +45,7 @@ from scipy.linalg.lapack import dpotrf, dtrtri
 from bip_ros.params import node_spec
 
 from .model import BipModel
-from .stillness import HeldSamples, RestRegions, rest_regions
+from .stillness import HeldSamples, PauseWatch, RestRegions, replay_onset, rest_regions
 
 
 @dataclass
@@ -243,6 +243,8 @@ class BipFilter:
         # waiting for the partner's hand to move (bip_ros.core.stillness): phase held
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
+        # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
+        self._pause = PauseWatch(self._rest) if self._rest.enabled else None
         self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
         self._end_still = False                     # ... and it has not moved since
         self._t_end = self._rest.end_time(0.0, float(self._mu_a[0]), m.phase_velocity_mean)
@@ -253,8 +255,14 @@ class BipFilter:
 
     @property
     def phase_velocity(self) -> float:
-        """The phase velocity estimate; 0 while the filter waits for the hand to move."""
-        return 0.0 if self.waiting else float(self._mu_a[1])
+        """The phase velocity estimate; 0 while the filter waits for the hand to move
+        or holds a pause (:class:`bip_ros.core.stillness.PauseWatch`)."""
+        return 0.0 if self.waiting or self.paused else float(self._mu_a[1])
+
+    @property
+    def paused(self) -> bool:
+        """Is the partner stopped in the reach (phase held)?"""
+        return self._pause is not None and self._pause.paused
 
     @property
     def phase_std(self) -> float:
@@ -294,7 +302,7 @@ class BipFilter:
             raise ValueError(f'dt must be a finite number >= 0, got {dt}')
         if dt == 0:
             return
-        if self.waiting:                     # the phase is held until the hand moves
+        if self.waiting or self.paused:      # the phase is held until the hand moves
             self.time += dt
             return
         mu, P = self._mu_a, self._P_aa
@@ -305,8 +313,8 @@ class BipFilter:
         if dt != self._q_dt:
             self._q_dt, self._q = dt, process_noise(dt, self.phase_accel_noise)
         P[:2, :2] += self._q
+        self.time += dt                      # the end-rest floor at the new clock
         self._clip()
-        self.time += dt
 
     def update(self, y_obs: np.ndarray) -> None:
         """Measurement update with the observed DoFs (data units, model's observed order)."""
@@ -322,6 +330,10 @@ class BipFilter:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
             self._start_at_onset()
+        elif self._pause is not None:
+            self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]))
+            if self._pause.paused:
+                return                       # stopped in the reach: nothing to learn
         if self._mu_a[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
@@ -390,24 +402,14 @@ class BipFilter:
         predict / update); after a wait that long, the phase is at least the onset phase and
         the velocity (mean and variance) at least the prior's. Then go on with the onset
         observation."""
-        held, now = self._held, self.time
-        self.waiting, self._held = False, None
-        mu = self._mu_a
-        start = float(mu[0])
-        onset = max(start, self._rest.onset_phase)
-        v0 = self.model.phase_velocity_mean
-        long_wait = held.waited_long(now, start, onset, v0)
-        for dt, y, at_start in held.replay(now, start, onset, v0):
-            self.predict(dt)
-            if y is not None:
-                self._update(y, at_start)
+        mu, v0 = self._mu_a, self.model.phase_velocity_mean
+        long_wait, onset = replay_onset(self, self._rest, v0)
         if long_wait:
             mu[0], mu[1] = max(mu[0], onset), max(mu[1], v0)
             grow = self.model.phase_velocity_var - self._P_aa[1, 1]
             if grow > 0:                       # + grow e_v e_v': stays positive definite
                 self._P_aa[1, 1] += grow
-        self.time = now
-        self._t_end = self._rest.end_time(now, float(mu[0]), v0)
+        self._t_end = self._rest.end_time(self.time, float(mu[0]), v0)
 
     def _clip(self) -> None:
         mu = self._mu_a

@@ -26,7 +26,18 @@ nothing observed could restart it). The rules below replace the model where it h
   demonstrations, at their mean phase velocity, would have ended counted from the onset
   (:meth:`RestRegions.end_time`, :meth:`RestRegions.end_velocity`): a partner who was slow or
   paused in the reach does not leave the phase stuck where the reach ended. A faster
-  estimate (a fast partner) is kept.
+  estimate (a fast partner) is kept;
+* **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
+  partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
+  hand, from the phase the filter had then to the phase it has now, has moved away from it
+  by more than ``threshold`` (and the hand is not at the prior's end): the partner is not
+  where the filter's pace puts them but where they were, so they have stopped. The filter
+  then holds the phase and reports a phase velocity of 0 (an explicit stopped mode: the
+  constant-velocity model would instead carry the phase on, the weights absorbing the
+  mismatch, and the end-rest floor would mistake the pause for the arrival), skips the still
+  observations, and when the hand moves again goes on from the held state, the end-rest
+  deadline moved by the length of the pause. A partner slower than half the filter's pace
+  is held the same way until the hand has moved (the still test then resets).
 
 The threshold is the ``1 - false_alarm`` quantile of the chi-square distribution with
 ``D_o`` degrees of freedom, on the difference of two observations whitened by twice a still
@@ -44,7 +55,8 @@ import numpy as np
 
 from .model import BipModel
 
-__all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'stillness_threshold',
+__all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset',
+           'stillness_threshold',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
 
@@ -128,6 +140,19 @@ class RestRegions:
     test: StillnessTest
     onset_phase: float
     rest_phase: float
+    hand: np.ndarray | None = None      # prior mean hand on GRID phases (GRID, D_o), data units
+    end_inv_var: np.ndarray | None = None   # 1 / final_spread per observed DoF
+
+    def prior_hand(self, phase: float) -> np.ndarray:
+        """The prior mean hand at ``phase`` (nearest tabulated phase)."""
+        i = int(round(min(max(phase, 0.0), 1.0) * (GRID - 1)))
+        return self.hand[i]
+
+    def at_end(self, y: np.ndarray) -> bool:
+        """Is ``y`` within the filter's observation noise of the prior's final hand (the
+        criterion of ``rest_phase``)?"""
+        d = np.asarray(y, float) - self.hand[-1]
+        return float(d @ (d * self.end_inv_var)) <= self.test.threshold
 
     @property
     def enabled(self) -> bool:
@@ -182,7 +207,7 @@ def rest_regions(model: BipModel, false_alarm: float,
     not_there = np.flatnonzero(d_end > test.threshold)
     # a prior hand that never leaves its start, or never arrives: no rule of that kind
     rest = float(ph[min(not_there[-1] + 1, GRID - 1)]) if not_there.size else math.inf
-    return RestRegions(test, onset, max(rest, onset))
+    return RestRegions(test, onset, max(rest, onset), h, 1.0 / final_spread(model))
 
 
 HOLD_CAPACITY = 256
@@ -241,3 +266,53 @@ class HeldSamples:
                 yield t - prev, y, False
                 prev = t
         yield t_onset - prev, None, False
+
+
+class PauseWatch:
+    """The pause rule (module docstring): is the partner stopped in the reach?
+
+    Fed every observation after the onset (:meth:`observe`); :attr:`paused` says whether the
+    filter holds the phase now. Only the hand where it last moved and the filter's phase then
+    are kept, so a step costs two table look-ups and two whitened distances.
+    """
+
+    def __init__(self, rest: RestRegions) -> None:
+        self.rest = rest
+        self.paused = False
+        self._ref: np.ndarray | None = None     # the hand where it last moved
+        self._ref_phase = 0.0                   # the filter's phase then
+        self._since = 0.0                       # filter time the pause began
+
+    def observe(self, t: float, y: np.ndarray, phase: float) -> float:
+        """One observation ``y`` at filter time ``t`` with the filter at ``phase`` (before its
+        update). Returns the length (s) of a pause that this observation ends, else 0."""
+        rest = self.rest
+        if self._ref is None or rest.test.moved(y, self._ref):
+            ended = t - self._since if self.paused else 0.0
+            self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
+            return ended
+        if not self.paused and phase < rest.rest_phase:
+            ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
+            if rest.test.moved(y, ahead) and not rest.at_end(y):
+                self.paused, self._since = True, t
+        return 0.0
+
+
+def replay_onset(filt, rest: RestRegions, mean_velocity: float) -> tuple[bool, float]:
+    """The onset replay of both filters (:meth:`HeldSamples.replay`): ``filt`` (a
+    ``BipFilter`` or ``EnsembleBipFilter``) stops waiting, and its held observations run
+    through its own ``predict`` / ``_update`` (the wait beyond the prior's rest conditioned at
+    the initial phase); its clock is back at the onset observation's time after. Returns
+    whether the wait lasted the prior's rest (:meth:`HeldSamples.waited_long`) and the onset
+    phase, for the filter's own "at least the prior" step."""
+    held, now = filt._held, filt.time
+    filt.waiting, filt._held = False, None
+    start = filt.phase
+    onset = max(start, rest.onset_phase)
+    long_wait = held.waited_long(now, start, onset, mean_velocity)
+    for dt, y, at_start in held.replay(now, start, onset, mean_velocity):
+        filt.predict(dt)
+        if y is not None:
+            filt._update(y, at_start)
+    filt.time = now
+    return long_wait, onset
