@@ -299,8 +299,11 @@ class EnsembleBipFilter:
                 return                       # kept for the onset (stillness.HeldSamples)
             self._start_at_onset()
         elif self._pause is not None:
-            self._t_end += self._pause.observe(self.time, y, float(self._mu[0]))
-            if self._pause.paused:
+            self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
+                                               self._end_hand, self._t_end)
+            if self._pause.timed_out:
+                self._arrive(y)
+            elif self._pause.paused:
                 return                       # stopped in the reach: nothing to learn
         if self._mu[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
@@ -351,6 +354,22 @@ class EnsembleBipFilter:
         """Predict by ``dt`` seconds, then update with one observation."""
         self.predict(dt)
         self.update(y_obs)
+
+    def _end_hand(self) -> np.ndarray:
+        """The observed DoFs at phase 1 under the ensemble's mean weights, data units."""
+        h = np.empty(self._obs.size)
+        w_obs = self._mu[2:self._n_a]
+        for basis, rows, widx in self._obs_groups:
+            h[rows] = w_obs[widx] @ basis.values(np.ones(1))[0]
+        return self.model.from_scaled(h[None], self._obs)[0]
+
+    def _arrive(self, y: np.ndarray) -> None:
+        """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the
+        partner arrived; the end rest from ``rest_phase`` on, at the mean pace from now."""
+        mu = self._mu
+        mu[0] = min(max(mu[0], self._rest.rest_phase), 1.0)
+        self._end_ref, self._end_still = y.copy(), True
+        self._t_end = self._rest.end_time(self.time, float(mu[0]), self.model.phase_velocity_mean)
 
     def _start_at_onset(self) -> None:
         """As :meth:`BipFilter._start_at_onset`: replay the held observations."""

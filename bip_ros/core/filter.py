@@ -190,6 +190,7 @@ class BipFilter:
         self._pending_limit = int(self.config.pending_limit)
         self._H = np.zeros((self._obs.size, self._n_a))
         self._q_dt, self._q = None, None
+        self._obs_end = None                 # basis rows at phase 1 (_end_hand)
         self._rest = self._rest_regions()
         self.reset()
 
@@ -331,8 +332,11 @@ class BipFilter:
                 return                       # kept for the onset (stillness.HeldSamples)
             self._start_at_onset()
         elif self._pause is not None:
-            self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]))
-            if self._pause.paused:
+            self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
+                                               self._end_hand, self._t_end)
+            if self._pause.timed_out:
+                self._arrive(y)
+            elif self._pause.paused:
                 return                       # stopped in the reach: nothing to learn
         if self._mu_a[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
@@ -395,6 +399,25 @@ class BipFilter:
         """Predict by ``dt`` seconds, then update with one observation."""
         self.predict(dt)
         self.update(y_obs)
+
+    def _end_hand(self) -> np.ndarray:
+        """The observed DoFs at phase 1 under the current mean weights, data units."""
+        if self._obs_end is None:
+            self._obs_end = [(rows, widx, basis.values(np.ones(1))[0])
+                             for basis, rows, widx in self._obs_groups]
+        h = np.empty(self._obs.size)
+        w_obs = self._mu_a[2:]
+        for rows, widx, v in self._obs_end:
+            h[rows] = w_obs[widx] @ v
+        return h * self._obs_scale + self._obs_offset
+
+    def _arrive(self, y: np.ndarray) -> None:
+        """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the
+        partner arrived; the end rest from ``rest_phase`` on, at the mean pace from now."""
+        mu = self._mu_a
+        mu[0] = min(max(mu[0], self._rest.rest_phase), 1.0)
+        self._end_ref, self._end_still = y.copy(), True
+        self._t_end = self._rest.end_time(self.time, float(mu[0]), self.model.phase_velocity_mean)
 
     def _start_at_onset(self) -> None:
         """The hand has moved: replay the held observations (:meth:`HeldSamples.replay`:

@@ -37,7 +37,10 @@ nothing observed could restart it). The rules below replace the model where it h
   mismatch, and the end-rest floor would mistake the pause for the arrival), skips the still
   observations, and when the hand moves again goes on from the held state, the end-rest
   deadline moved by the length of the pause. A partner slower than half the filter's pace
-  is held the same way until the hand has moved (the still test then resets).
+  is held the same way until the hand has moved (the still test then resets). A pause that
+  lasts past that deadline (the time the demonstrations, at their mean pace from the onset,
+  would have ended) is taken for an arrival short of where the prior's reach ends: the phase
+  goes to ``rest_phase`` and the end rest finishes at the mean pace from there.
 
 The threshold is the ``1 - false_alarm`` quantile of the chi-square distribution with
 ``D_o`` degrees of freedom, on the difference of two observations whitened by twice a still
@@ -50,6 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -148,10 +152,10 @@ class RestRegions:
         i = int(round(min(max(phase, 0.0), 1.0) * (GRID - 1)))
         return self.hand[i]
 
-    def at_end(self, y: np.ndarray) -> bool:
-        """Is ``y`` within the filter's observation noise of the prior's final hand (the
-        criterion of ``rest_phase``)?"""
-        d = np.asarray(y, float) - self.hand[-1]
+    def at_end(self, y: np.ndarray, end: np.ndarray | None = None) -> bool:
+        """Is ``y`` within the filter's observation noise of the final hand ``end`` (default
+        the prior's; the criterion of ``rest_phase``)?"""
+        d = np.asarray(y, float) - (self.hand[-1] if end is None else end)
         return float(d @ (d * self.end_inv_var)) <= self.test.threshold
 
     @property
@@ -279,21 +283,30 @@ class PauseWatch:
     def __init__(self, rest: RestRegions) -> None:
         self.rest = rest
         self.paused = False
+        self.timed_out = False                  # the last pause outlasted the deadline
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
         self._since = 0.0                       # filter time the pause began
 
-    def observe(self, t: float, y: np.ndarray, phase: float) -> float:
+    def observe(self, t: float, y: np.ndarray, phase: float,
+                end_hand: Callable[[], np.ndarray], deadline: float = math.inf) -> float:
         """One observation ``y`` at filter time ``t`` with the filter at ``phase`` (before its
-        update). Returns the length (s) of a pause that this observation ends, else 0."""
+        update); ``end_hand()``: the filter's own mean hand at phase 1 (data units: a partner
+        who arrived where this partner's reach ends has not paused, even if the prior's
+        reach would go on). Returns the length (s) of a pause that this observation ends,
+        else 0. A pause still going at ``deadline`` (filter time) ends with
+        :attr:`timed_out` set (the filter then takes the partner to have arrived)."""
         rest = self.rest
+        self.timed_out = False
         if self._ref is None or rest.test.moved(y, self._ref):
             ended = t - self._since if self.paused else 0.0
             self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
             return ended
-        if not self.paused and phase < rest.rest_phase:
+        if self.paused and t >= deadline:
+            self.paused, self.timed_out = False, True
+        elif not self.paused and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
-            if rest.test.moved(y, ahead) and not rest.at_end(y):
+            if rest.test.moved(y, ahead) and not rest.at_end(y, end_hand()):
                 self.paused, self._since = True, t
         return 0.0
 

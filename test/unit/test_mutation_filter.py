@@ -462,20 +462,20 @@ def test_waiting_holds_the_phase_and_rolls_out_the_rest(model):
 
 
 def test_no_wait_from_the_onset_phase_on(model, demos):
-    """Starting at (or past) the prior's onset there is nothing to wait for: the paper's filter
-    while the phase stays before the end rest."""
+    """Starting at (or past) the prior's onset there is nothing to wait for: with the hand
+    moving at the prior's pace, the paper's filter while the phase stays before the end rest."""
     reg = _regions(model)
     for phase in (reg.onset_phase, 0.5 * (reg.onset_phase + reg.rest_phase)):
         fast = BipFilter(model, FilterConfig(initial_phase=phase))
         dense = DenseEkf(model, FilterConfig(initial_phase=phase))
         assert not fast.waiting and fast.phase_velocity == model.phase_velocity_mean
-        y0 = _prior_hand(model, phase)
         for k in range(10):
             dt = 0.0 if k == 0 else 1.0 / RATE
+            y0 = _prior_hand(model, phase + k * model.phase_velocity_mean / RATE)
             fast.assimilate(y0, dt)
             dense.predict(dt)
             dense.update(y0)
-            assert fast.phase < reg.rest_phase
+            assert fast.phase < reg.rest_phase and not fast.paused
             np.testing.assert_allclose(fast.mean(), dense.mu, rtol=1e-9, atol=1e-12)
     assert BipFilter(model, FilterConfig(initial_phase=0.5 * reg.onset_phase)).waiting
 
@@ -718,8 +718,10 @@ def test_end_rest_includes_the_rest_phase_itself(model):
     filt.predict(0.1)
     t_end = (1.0 - reg.rest_phase) / model.phase_velocity_mean
     assert filt.phase == reg.rest_phase
-    # (the prediction's clip evaluates the floor at the clock before the step: v0 here)
-    assert filt.phase_velocity >= (1.0 - reg.rest_phase) / t_end * (1.0 - 1e-12)
+    # the prediction's clip evaluates the floor at the clock after the step
+    assert filt.time == 0.1
+    assert filt.phase_velocity == pytest.approx((1.0 - reg.rest_phase) / (t_end - 0.1),
+                                                rel=1e-12)
 
 
 def test_end_rest_reference_is_where_the_hand_last_moved(model):
