@@ -413,11 +413,14 @@ class BipFilter:
 
     def _arrive(self, y: np.ndarray) -> None:
         """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the
-        partner arrived; the end rest from ``rest_phase`` on, at the mean pace from now."""
+        partner arrived when the hand stopped; the end rest from ``rest_phase`` on, at the
+        mean pace from the stop (from now if that would already be over)."""
         mu = self._mu_a
         mu[0] = min(max(mu[0], self._rest.rest_phase), 1.0)
         self._end_ref, self._end_still = y.copy(), True
-        self._t_end = self._rest.end_time(self.time, float(mu[0]), self.model.phase_velocity_mean)
+        v0 = self.model.phase_velocity_mean
+        t_end = self._rest.end_time(self._pause.since, float(mu[0]), v0)
+        self._t_end = t_end if t_end > self.time else self._rest.end_time(self.time, float(mu[0]), v0)
 
     def _start_at_onset(self) -> None:
         """The hand has moved: replay the held observations (:meth:`HeldSamples.replay`:

@@ -39,8 +39,9 @@ nothing observed could restart it). The rules below replace the model where it h
   deadline moved by the length of the pause. A partner slower than half the filter's pace
   is held the same way until the hand has moved (the still test then resets). A pause that
   lasts past that deadline (the time the demonstrations, at their mean pace from the onset,
-  would have ended) is taken for an arrival short of where the prior's reach ends: the phase
-  goes to ``rest_phase`` and the end rest finishes at the mean pace from there.
+  would have ended) is taken for an arrival, when the hand stopped, short of where the
+  prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
+  pace from the stop (from the time-out if that is already over).
 
 The threshold is the ``1 - false_alarm`` quantile of the chi-square distribution with
 ``D_o`` degrees of freedom, on the difference of two observations whitened by twice a still
@@ -286,7 +287,7 @@ class PauseWatch:
         self.timed_out = False                  # the last pause outlasted the deadline
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
-        self._since = 0.0                       # filter time the pause began
+        self.since = 0.0                        # filter time the last pause began
 
     def observe(self, t: float, y: np.ndarray, phase: float,
                 end_hand: Callable[[], np.ndarray], deadline: float = math.inf) -> float:
@@ -299,7 +300,7 @@ class PauseWatch:
         rest = self.rest
         self.timed_out = False
         if self._ref is None or rest.test.moved(y, self._ref):
-            ended = t - self._since if self.paused else 0.0
+            ended = t - self.since if self.paused else 0.0
             self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
             return ended
         if self.paused and t >= deadline:
@@ -307,7 +308,7 @@ class PauseWatch:
         elif not self.paused and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
             if rest.test.moved(y, ahead) and not rest.at_end(y, end_hand()):
-                self.paused, self._since = True, t
+                self.paused, self.since = True, t
         return 0.0
 
 

@@ -1,0 +1,150 @@
+"""The mid-reach pause rule (``bip_ros.core.stillness.PauseWatch``) and its hooks in both
+filters (issue 11): a partner who stops in the reach gets a held phase and a phase velocity
+of 0; the filters go on from the held state when the hand moves again."""
+
+import numpy as np
+import pytest
+
+from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
+from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.model import BipModel
+from bip_ros.core.stillness import GRID, PauseWatch, RestRegions, StillnessTest, rest_regions
+from bip_ros.core.synthetic import make_demos
+
+RATE = 30.0
+
+
+def _regions(rest_phase=0.8):
+    """A 1-D prior hand moving linearly from 0 to 1 over phases [0, 1]: threshold 1 on
+    squared distance (inv_var 1), so a move of more than 1 counts."""
+    hand = np.linspace(0.0, 10.0, GRID)[:, None]
+    return RestRegions(StillnessTest(np.ones(1), 1.0), 0.0, rest_phase, hand, np.ones(1))
+
+
+def _far_end():
+    return np.array([100.0])
+
+
+def test_still_hand_where_the_prior_moves_is_a_pause_and_motion_ends_it():
+    w = PauseWatch(_regions())
+    assert w.observe(0.0, np.array([2.0]), 0.2, _far_end) == 0.0 and not w.paused
+    # the prior hand moves 0.5 from phase 0.2 to 0.25: within the test, no pause yet
+    assert w.observe(0.1, np.array([2.0]), 0.25, _far_end) == 0.0 and not w.paused
+    # ... 1.5 by phase 0.35: the still hand is not where the filter's pace puts it
+    assert w.observe(0.2, np.array([2.0]), 0.35, _far_end) == 0.0 and w.paused
+    assert w.observe(1.0, np.array([2.5]), 0.35, _far_end) == 0.0 and w.paused
+    assert w.observe(1.7, np.array([3.2]), 0.35, _far_end) == pytest.approx(1.5)
+    assert not w.paused and not w.timed_out
+
+
+def test_a_hand_moving_with_the_prior_is_no_pause():
+    w = PauseWatch(_regions())
+    for k in range(40):                       # the hand at the prior's pace, 0.4 per sample
+        phase = 0.01 * k
+        assert w.observe(0.1 * k, np.array([10.0 * phase]), phase, _far_end) == 0.0
+        assert not w.paused
+
+
+def test_no_pause_in_the_end_rest_nor_at_the_filters_end_hand():
+    w = PauseWatch(_regions(rest_phase=0.3))
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.observe(0.2, np.array([2.0]), 0.35, _far_end)       # past rest_phase: the end rule's
+    assert not w.paused
+    w = PauseWatch(_regions())
+    w.observe(0.0, np.array([2.0]), 0.2, lambda: np.array([2.5]))
+    w.observe(0.2, np.array([2.0]), 0.35, lambda: np.array([2.5]))   # arrived (within 1)
+    assert not w.paused
+    w.observe(0.3, np.array([2.0]), 0.35, lambda: np.array([3.5]))   # 1.5 short of the end
+    assert w.paused
+
+
+def test_a_pause_past_the_deadline_times_out():
+    w = PauseWatch(_regions())
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end, deadline=5.0)
+    w.observe(0.2, np.array([2.0]), 0.35, _far_end, deadline=5.0)
+    assert w.paused
+    assert w.observe(4.9, np.array([2.0]), 0.35, _far_end, deadline=5.0) == 0.0 and w.paused
+    assert w.observe(5.0, np.array([2.0]), 0.35, _far_end, deadline=5.0) == 0.0
+    assert w.timed_out and not w.paused
+    w.observe(5.1, np.array([2.0]), 0.35, _far_end, deadline=5.0)
+    assert not w.timed_out                                  # reported once
+
+
+# ---------------------------------------------------------------- in the filters
+@pytest.fixture(scope='module')
+def model():
+    demos = make_demos(n_demos=30, n_obs=2, n_ctl=3, seed=5)[0]
+    return BipModel.train(demos, slice(0, 2), n_basis=8, sample_rate_hz=RATE)
+
+
+def _hand(model, phase):
+    sl = model.weight_slices()
+    z = [model.bases[d].values(np.array([phase]))[0] @ model.mean_w[sl[d]]
+         for d in model.observed_idx]
+    return model.from_scaled(np.array(z), model.observed_idx)
+
+
+def _filters(model, phase):
+    return [BipFilter(model, FilterConfig(initial_phase=phase)),
+            EnsembleBipFilter(model, EnsembleConfig(initial_phase=phase, ensemble_size=64))]
+
+
+@pytest.mark.parametrize('which', [0, 1])
+def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, which):
+    reg = rest_regions(model, 1e-3)
+    start = reg.onset_phase
+    filt = _filters(model, start)[which]
+    v0 = model.phase_velocity_mean
+    k, y = 0, None
+    for k in range(200):                                     # reach at the prior's pace ...
+        y = _hand(model, start + 0.5 * k * v0 / RATE)
+        filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
+        if 0.5 * k * v0 / RATE > 0.3 * (reg.rest_phase - start):
+            break
+    assert not filt.paused
+    t_end = filt._t_end
+    held = None
+    for j in range(60):                                      # ... then 2 s still
+        filt.assimilate(y, 1.0 / RATE)
+        if filt.paused:
+            if held is None:
+                held, n_up, t0 = filt.mean().copy(), filt.n_updates, filt.time
+            assert filt.phase_velocity == 0.0
+            np.testing.assert_array_equal(filt.mean(), held)
+            assert filt.n_updates == n_up                    # still samples are skipped
+    assert held is not None and filt.paused and filt.phase < reg.rest_phase
+    filt.assimilate(_hand(model, start + 0.5 * (k + 1) * v0 / RATE) + 0.5, 1.0 / RATE)
+    assert not filt.paused and filt.phase_velocity > 0.0
+    assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
+
+
+def test_rules_off_never_pause(model):
+    filt = BipFilter(model, FilterConfig(initial_phase=0.3, stillness_false_alarm=0.0))
+    y = _hand(model, 0.3)
+    for k in range(60):
+        filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
+        assert not filt.paused
+    assert filt._pause is None and filt.n_updates == 60
+
+
+def test_pause_outlasting_the_deadline_is_an_arrival(model):
+    reg = rest_regions(model, 1e-3)
+    phase = 0.5 * (reg.onset_phase + reg.rest_phase)
+    filt = BipFilter(model, FilterConfig(initial_phase=phase))
+    filt._t_end = 1.0                                        # the demonstrations' end: 1 s
+    y = _hand(model, phase)
+    k = 0
+    while not filt.paused:
+        filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
+        k += 1
+        assert k < 30
+    while filt.time < 1.0:
+        filt.assimilate(y, 1.0 / RATE)
+    assert not filt.paused and filt._end_still
+    assert filt.phase >= reg.rest_phase
+    v0 = model.phase_velocity_mean
+    # the end rest from rest_phase on at the mean pace from the stop, or from now if over
+    t_end = filt._pause.since + (1.0 - reg.rest_phase) / v0
+    assert t_end > filt.time
+    assert filt._t_end == pytest.approx(t_end, rel=1e-12)
+    assert filt.phase_velocity >= (1.0 - filt.phase) / (filt._t_end - filt.time) * (1 - 1e-9)
