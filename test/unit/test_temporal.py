@@ -78,7 +78,37 @@ def test_pause_drops_the_velocity_and_the_phase_ends_at_one(world, family, value
         assert s['phase_error_end'] <= 0.05
 
 
-@pytest.mark.parametrize('speed', [0.5, 2.0])
+@pytest.fixture(scope='module')
+def second_partner(world):
+    """The second new participant of the sweep (``make_participants(2)[1]``): the one whose
+    filter phase ran past ``rest_phase`` in a mid-reach pause before the pause rule, so the
+    end-rest floor took the pause for the arrival (velocity 0.35-0.86 of the prior)."""
+    from bip_ros.sim.partner import make_participants
+    model, sim, policies, _ = world
+    person = replace(make_participants(2, seed=SEED + 1000, prefix='N')[1],
+                     dropout_probability=0.0)
+    return model, sim, policies, [person]
+
+
+@pytest.mark.parametrize('value', [1.0, 4.0])
+def test_mid_reach_pause_of_the_second_partner_stops_the_phase(world, second_partner, value):
+    """Pause targets (issue 11): velocity < 10 % of the prior during the pause, end-phase error
+    <= 0.05, RMSE at every checkpoint within 1.3 x the known-phase oracle."""
+    model, sim, policies, people = second_partner
+    sc = Scenario('pause_mid', value)
+    datas = simulate_scenario(sc, sim, policies, people, SEED + 1)
+    for d in datas:
+        tp = true_phase(sc, d.shape[0])
+        oracle = score_replay(model, d, tp, 'oracle', sc.pause_window())
+        for method, opts in (('ekf', {}), ('ebip', {'ensemble_size': 64})):
+            s = score_replay(model, d, tp, method, sc.pause_window(), filter_options=opts)
+            assert s['velocity_frac'] < 0.1, method
+            assert s['phase_error_end'] <= 0.05, method
+            for c in (25, 50, 75, 100):
+                assert s[f'rmse_{c}'] <= 1.3 * oracle[f'rmse_{c}'], (method, c)
+
+
+@pytest.mark.parametrize('speed', [0.5, 0.67, 2.0])
 def test_slow_and_fast_partners_end_near_one(world, speed):
     for s in _scores(world, 'speed', speed):
         assert s['phase_error_end'] <= 0.05
