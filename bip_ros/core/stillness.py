@@ -41,7 +41,7 @@ nothing observed could restart it). The rules below replace the model where it h
   lasts past that deadline (the time the demonstrations, at their mean pace from the onset,
   would have ended) is taken for an arrival, when the hand stopped, short of where the
   prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
-  pace from the stop (from the time-out if that is already over).
+  pace from the stop (from the time-out if that is already over); no pause after that.
 
 The threshold is the ``1 - false_alarm`` quantile of the chi-square distribution with
 ``D_o`` degrees of freedom, on the difference of two observations whitened by twice a still
@@ -285,6 +285,7 @@ class PauseWatch:
         self.rest = rest
         self.paused = False
         self.timed_out = False                  # the last pause outlasted the deadline
+        self.arrived = False                    # ... so the partner arrived: no more pauses
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
         self.since = 0.0                        # filter time the last pause began
@@ -304,8 +305,8 @@ class PauseWatch:
             self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
             return ended
         if self.paused and t >= deadline:
-            self.paused, self.timed_out = False, True
-        elif not self.paused and phase < rest.rest_phase:
+            self.paused, self.timed_out, self.arrived = False, True, True
+        elif not (self.paused or self.arrived) and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
             if rest.test.moved(y, ahead) and not rest.at_end(y, end_hand()):
                 self.paused, self.since = True, t

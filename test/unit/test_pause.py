@@ -67,7 +67,10 @@ def test_a_pause_past_the_deadline_times_out():
     assert w.observe(5.0, np.array([2.0]), 0.35, _far_end, deadline=5.0) == 0.0
     assert w.timed_out and not w.paused
     w.observe(5.1, np.array([2.0]), 0.35, _far_end, deadline=5.0)
-    assert not w.timed_out                                  # reported once
+    assert not w.timed_out and w.arrived                    # reported once
+    w.observe(5.2, np.array([3.5]), 0.2, _far_end, deadline=5.0)      # moved
+    w.observe(5.3, np.array([3.5]), 0.35, _far_end, deadline=5.0)
+    assert not w.paused                                     # arrived: no pause any more
 
 
 # ---------------------------------------------------------------- in the filters
