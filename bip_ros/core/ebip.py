@@ -73,6 +73,9 @@ class EnsembleConfig:
     form: str = 'sqrt'                    # 'sqrt' (ETKF transform) or 'perturbed' observations
     jitter: float = 0.0                   # regularising weight noise (x prior std) on demo draws
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
+    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
+    # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
+    pause_hold: bool = False
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -166,7 +169,8 @@ class EnsembleBipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
-        self._pause = PauseWatch(self._rest) if self._rest.enabled else None
+        self._pause = (PauseWatch(self._rest)
+                       if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None
         self._end_still = False
         self.time = 0.0

@@ -65,6 +65,9 @@ class FilterConfig:
     # per-observation probability that the still-hand test takes a still hand for a moving
     # one (bip_ros.core.stillness); 0: no onset hold and no end-rest floor
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
+    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
+    # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
+    pause_hold: bool = False
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -245,7 +248,8 @@ class BipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
-        self._pause = PauseWatch(self._rest) if self._rest.enabled else None
+        self._pause = (PauseWatch(self._rest)
+                       if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
         self._end_still = False                     # ... and it has not moved since
         self._t_end = self._rest.end_time(0.0, float(self._mu_a[0]), m.phase_velocity_mean)

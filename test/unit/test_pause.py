@@ -88,8 +88,9 @@ def _hand(model, phase):
 
 
 def _filters(model, phase):
-    return [BipFilter(model, FilterConfig(initial_phase=phase)),
-            EnsembleBipFilter(model, EnsembleConfig(initial_phase=phase, ensemble_size=64))]
+    return [BipFilter(model, FilterConfig(initial_phase=phase, pause_hold=True)),
+            EnsembleBipFilter(model, EnsembleConfig(initial_phase=phase, ensemble_size=64,
+                                                    pause_hold=True))]
 
 
 @pytest.mark.parametrize('which', [0, 1])
@@ -121,8 +122,19 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
+def test_pause_hold_is_off_by_default(model):
+    for filt in (BipFilter(model, FilterConfig(initial_phase=0.3)),
+                 EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16))):
+        y = _hand(model, 0.3)
+        for k in range(60):
+            filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
+            assert not filt.paused
+        assert filt._pause is None
+
+
 def test_rules_off_never_pause(model):
-    filt = BipFilter(model, FilterConfig(initial_phase=0.3, stillness_false_alarm=0.0))
+    filt = BipFilter(model, FilterConfig(initial_phase=0.3, stillness_false_alarm=0.0,
+                                         pause_hold=True))
     y = _hand(model, 0.3)
     for k in range(60):
         filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
@@ -133,7 +145,7 @@ def test_rules_off_never_pause(model):
 def test_pause_outlasting_the_deadline_is_an_arrival(model):
     reg = rest_regions(model, 1e-3)
     phase = 0.5 * (reg.onset_phase + reg.rest_phase)
-    filt = BipFilter(model, FilterConfig(initial_phase=phase))
+    filt = BipFilter(model, FilterConfig(initial_phase=phase, pause_hold=True))
     filt._t_end = 1.0                                        # the demonstrations' end: 1 s
     y = _hand(model, phase)
     k = 0

@@ -100,7 +100,8 @@ def test_mid_reach_pause_of_the_second_partner_stops_the_phase(world, second_par
     for d in datas:
         tp = true_phase(sc, d.shape[0])
         oracle = score_replay(model, d, tp, 'oracle', sc.pause_window())
-        for method, opts in (('ekf', {}), ('ebip', {'ensemble_size': 64})):
+        for method, opts in (('ekf', {'pause_hold': True}),
+                             ('ebip', {'ensemble_size': 64, 'pause_hold': True})):
             s = score_replay(model, d, tp, method, sc.pause_window(), filter_options=opts)
             assert s['velocity_frac'] < 0.1, method
             assert s['phase_error_end'] <= 0.05, method
