@@ -30,10 +30,6 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       '(muscle limits, plant slew and smoother rate limit) from the previous one at its stamp; '
       'std of the prediction incl. the clipped part on bip/trajectory_std '
       '(bip_ros.core.feasible)', dynamic=True),
-    P('reference_anchor_tolerance_pa', 'float', 15000.0, 'a trajectory starts from '
-      '/pam/reference instead of the previous trajectory when that is this far off where the '
-      'previous trajectory puts the robot (a glide to rest); 0: off (bip_ros.core.shaping)',
-      'Pa', 0.0, 1e7, read_only=True),
     P('trajectory_dt', 'float', 0.1, 'time between trajectory points (the smoother samples '
       'it at 10 Hz)', 's', 0.01, 1.0, dynamic=True),
     P('max_trajectory_points', 'int', 100, 'cap on the points of one trajectory (10 s at '
