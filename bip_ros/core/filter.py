@@ -45,7 +45,7 @@ from scipy.linalg.lapack import dpotrf, dtrtri
 from bip_ros.params import node_spec
 
 from .model import BipModel
-from .stillness import HeldSamples, RestRegions, rest_regions
+from .stillness import HeldSamples, PauseWatch, RestRegions, replay_onset, rest_regions
 
 
 @dataclass
@@ -65,6 +65,9 @@ class FilterConfig:
     # per-observation probability that the still-hand test takes a still hand for a moving
     # one (bip_ros.core.stillness); 0: no onset hold and no end-rest floor
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
+    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
+    # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
+    pause_hold: bool = False
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -190,6 +193,7 @@ class BipFilter:
         self._pending_limit = int(self.config.pending_limit)
         self._H = np.zeros((self._obs.size, self._n_a))
         self._q_dt, self._q = None, None
+        self._obs_end = None                 # basis rows at phase 1 (_end_hand)
         self._rest = self._rest_regions()
         self.reset()
 
@@ -243,6 +247,9 @@ class BipFilter:
         # waiting for the partner's hand to move (bip_ros.core.stillness): phase held
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
+        # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
+        self._pause = (PauseWatch(self._rest)
+                       if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
         self._end_still = False                     # ... and it has not moved since
         self._t_end = self._rest.end_time(0.0, float(self._mu_a[0]), m.phase_velocity_mean)
@@ -253,8 +260,14 @@ class BipFilter:
 
     @property
     def phase_velocity(self) -> float:
-        """The phase velocity estimate; 0 while the filter waits for the hand to move."""
-        return 0.0 if self.waiting else float(self._mu_a[1])
+        """The phase velocity estimate; 0 while the filter waits for the hand to move
+        or holds a pause (:class:`bip_ros.core.stillness.PauseWatch`)."""
+        return 0.0 if self.waiting or self.paused else float(self._mu_a[1])
+
+    @property
+    def paused(self) -> bool:
+        """Is the partner stopped in the reach (phase held)?"""
+        return self._pause is not None and self._pause.paused
 
     @property
     def phase_std(self) -> float:
@@ -294,7 +307,7 @@ class BipFilter:
             raise ValueError(f'dt must be a finite number >= 0, got {dt}')
         if dt == 0:
             return
-        if self.waiting:                     # the phase is held until the hand moves
+        if self.waiting or self.paused:      # the phase is held until the hand moves
             self.time += dt
             return
         mu, P = self._mu_a, self._P_aa
@@ -305,8 +318,8 @@ class BipFilter:
         if dt != self._q_dt:
             self._q_dt, self._q = dt, process_noise(dt, self.phase_accel_noise)
         P[:2, :2] += self._q
+        self.time += dt                      # the end-rest floor at the new clock
         self._clip()
-        self.time += dt
 
     def update(self, y_obs: np.ndarray) -> None:
         """Measurement update with the observed DoFs (data units, model's observed order)."""
@@ -322,6 +335,13 @@ class BipFilter:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
             self._start_at_onset()
+        elif self._pause is not None:
+            self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
+                                               self._end_hand, self._t_end)
+            if self._pause.timed_out:
+                self._arrive(y)
+            elif self._pause.paused:
+                return                       # stopped in the reach: nothing to learn
         if self._mu_a[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
@@ -384,30 +404,42 @@ class BipFilter:
         self.predict(dt)
         self.update(y_obs)
 
+    def _end_hand(self) -> np.ndarray:
+        """The observed DoFs at phase 1 under the current mean weights, data units."""
+        if self._obs_end is None:
+            self._obs_end = [(rows, widx, basis.values(np.ones(1))[0])
+                             for basis, rows, widx in self._obs_groups]
+        h = np.empty(self._obs.size)
+        w_obs = self._mu_a[2:]
+        for rows, widx, v in self._obs_end:
+            h[rows] = w_obs[widx] @ v
+        return h * self._obs_scale + self._obs_offset
+
+    def _arrive(self, y: np.ndarray) -> None:
+        """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the
+        partner arrived when the hand stopped; the end rest from ``rest_phase`` on, at the
+        mean pace from the stop (from now if that would already be over)."""
+        mu = self._mu_a
+        mu[0] = min(max(mu[0], self._rest.rest_phase), 1.0)
+        self._end_ref, self._end_still = y.copy(), True
+        v0 = self.model.phase_velocity_mean
+        t_end = self._rest.end_time(self._pause.since, float(mu[0]), v0)
+        self._t_end = t_end if t_end > self.time else self._rest.end_time(self.time, float(mu[0]), v0)
+
     def _start_at_onset(self) -> None:
         """The hand has moved: replay the held observations (:meth:`HeldSamples.replay`:
         the wait beyond the prior's rest at the initial phase, the rest in real time through
         predict / update); after a wait that long, the phase is at least the onset phase and
         the velocity (mean and variance) at least the prior's. Then go on with the onset
         observation."""
-        held, now = self._held, self.time
-        self.waiting, self._held = False, None
-        mu = self._mu_a
-        start = float(mu[0])
-        onset = max(start, self._rest.onset_phase)
-        v0 = self.model.phase_velocity_mean
-        long_wait = held.waited_long(now, start, onset, v0)
-        for dt, y, at_start in held.replay(now, start, onset, v0):
-            self.predict(dt)
-            if y is not None:
-                self._update(y, at_start)
+        mu, v0 = self._mu_a, self.model.phase_velocity_mean
+        long_wait, onset = replay_onset(self, self._rest, v0)
         if long_wait:
             mu[0], mu[1] = max(mu[0], onset), max(mu[1], v0)
             grow = self.model.phase_velocity_var - self._P_aa[1, 1]
             if grow > 0:                       # + grow e_v e_v': stays positive definite
                 self._P_aa[1, 1] += grow
-        self.time = now
-        self._t_end = self._rest.end_time(now, float(mu[0]), v0)
+        self._t_end = self._rest.end_time(self.time, float(mu[0]), v0)
 
     def _clip(self) -> None:
         mu = self._mu_a
