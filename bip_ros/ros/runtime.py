@@ -167,6 +167,21 @@ def _ignore_signals() -> dict:
 def run(make_node: Callable[[], Node], args: Iterable[str] | None = None, *,
         restore_signals: bool = False) -> int:
     """The one entry-point shape: init, build, spin, clean shutdown; exit codes 0 / 2.
+    When the node runs as its own process (``main()`` called by the console script, the
+    ``ros2 run`` wrapper or ``python -m``, with no argument list), the process ends right
+    after the clean shutdown (:mod:`bip_ros.ros.fast_exit`: streams flushed, ``atexit``
+    handlers run, ``os._exit`` with the same code), without interpreter finalization;
+    ``BIP_ROS_FAST_EXIT=0`` turns this off. Called from a test function it returns.
+    """
+    from bip_ros.ros.fast_exit import maybe_exit
+
+    code = _run(make_node, args, restore_signals)
+    return maybe_exit(code, sys._getframe(1), args is not None)
+
+
+def _run(make_node: Callable[[], Node], args: Iterable[str] | None,
+         restore_signals: bool) -> int:
+    """:func:`run` without the fast exit.
 
     rclpy's own signal handler would invalidate the context on SIGINT before ``close()``
     runs; here SIGINT and SIGTERM only set a flag that ends the spin loop, so
