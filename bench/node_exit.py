@@ -68,7 +68,7 @@ def main(argv=None) -> int:
                     help='BIP_ROS_FAST_EXIT 0, 1, or each node both ways (default)')
     args = ap.parse_args(argv)
     modes = {'slow': [False], 'fast': [True], 'both': [False, True]}[args.mode]
-    exits: dict[tuple[str, bool], list[float]] = {}
+    exits: dict[tuple[str, bool], list[tuple[float, float]]] = {}
     print(f'{"node":<14}{"mode":>5}{"round":>6}{"main s":>9}{"exit s":>9}{"final s":>9}'
           f'{"load":>7}')
     for r in range(args.rounds):
@@ -81,16 +81,20 @@ def main(argv=None) -> int:
                     print(f'{node:<14}{mode:>5}{r:>6}  did not start (exited before SIGINT)')
                     continue
                 main_s, exit_s = got
-                exits.setdefault((node, fast), []).append(exit_s)
+                exits.setdefault((node, fast), []).append((exit_s, exit_s - main_s))
                 print(f'{node:<14}{mode:>5}{r:>6}{main_s:>9.2f}{exit_s:>9.2f}'
                       f'{exit_s - main_s:>9.2f}{load:>7.1f}', flush=True)
     if len(modes) == 2:
-        print('mean SIGINT -> exit s: node, slow, fast, fast/slow')
+        print('means: node, exit s slow / fast / ratio, final s slow / fast / ratio')
         for node in args.nodes:
             slow, fast = exits.get((node, False)), exits.get((node, True))
             if slow and fast:
-                ms, mf = sum(slow) / len(slow), sum(fast) / len(fast)
-                print(f'{node:<14}{ms:>9.2f}{mf:>9.2f}{mf / ms:>9.2f}')
+                row = f'{node:<14}'
+                for k in (0, 1):
+                    ms = sum(x[k] for x in slow) / len(slow)
+                    mf = sum(x[k] for x in fast) / len(fast)
+                    row += f'{ms:>8.2f}{mf:>8.2f}{mf / ms:>7.2f}'
+                print(row)
     return 0
 
 
