@@ -62,8 +62,24 @@ def _flush_c_stdio() -> None:
         pass
 
 
+def _destroy_rcl_context() -> None:
+    """Destroy rclpy's default context (rcl/rmw context fini): ``try_shutdown`` leaves the
+    Fast DDS participant alive until the context object is collected, and a participant that
+    is never destroyed leaves its shared-memory segments in ``/dev/shm``."""
+    try:
+        import gc
+
+        from rclpy.utilities import get_default_context
+        gc.collect()
+        get_default_context().destroy()
+    except Exception:  # noqa: BLE001 - the process ends anyway
+        pass
+
+
 def exit_now(code: int) -> None:
-    """Flush, run the ``atexit`` handlers, ``os._exit(code)``. Never returns."""
+    """Destroy the rcl context, flush, run the ``atexit`` handlers, ``os._exit(code)``.
+    Never returns."""
+    _destroy_rcl_context()
     for stream in (sys.stdout, sys.stderr):
         try:
             if stream is not None:

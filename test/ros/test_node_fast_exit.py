@@ -101,3 +101,30 @@ def test_recorder_sigint_closes_a_readable_bag_and_keeps_the_log(make_rig, tmp_p
     last = logs[0].read_text().strip().splitlines()[-1]
     assert f'closed {bag} ({n_read} messages)' in last, last
     assert f'closed {bag}' in out, out[-3000:]
+
+
+def test_fast_exit_leaves_no_fast_dds_segments():
+    """The rcl context is destroyed before ``os._exit``: the participant's shared-memory
+    segments go with it (without that, each node left 8 files in /dev/shm)."""
+    sys.path.insert(0, str(ROOT / 'test' / 'tools'))
+    try:
+        import tools_env as te
+    finally:
+        sys.path.pop(0)
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    before = te.shm_files()
+    env = dict(os.environ, PYTHONPATH=str(ROOT), BIP_ROS_FAST_EXIT='1')
+    proc = subprocess.Popen([sys.executable, '-m', 'bip_ros.ros.nodes.smoother', '--ros-args'],
+                            env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(6.0)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out[-3000:]
+    orphans = te.orphan_segments(before, domain)
+    assert not orphans, orphans
