@@ -103,7 +103,10 @@ def test_recorder_sigint_closes_a_readable_bag_and_keeps_the_log(make_rig, tmp_p
     assert f'closed {bag}' in out, out[-3000:]
 
 
-def test_fast_exit_leaves_no_fast_dds_segments():
+@pytest.mark.parametrize('module,args', [('smoother', ()), ('sim_plant', ()),
+                                         ('pam_driver', ('-p', 'backend:=internal')),
+                                         ('bip_node', ())])
+def test_fast_exit_leaves_no_fast_dds_segments(module, args):
     """The rcl context is destroyed before ``os._exit``: the participant's shared-memory
     segments go with it (without that, each node left 8 files in /dev/shm)."""
     sys.path.insert(0, str(ROOT / 'test' / 'tools'))
@@ -114,11 +117,12 @@ def test_fast_exit_leaves_no_fast_dds_segments():
     domain = int(os.environ['ROS_DOMAIN_ID'])
     before = te.shm_files()
     env = dict(os.environ, PYTHONPATH=str(ROOT), BIP_ROS_FAST_EXIT='1')
-    proc = subprocess.Popen([sys.executable, '-m', 'bip_ros.ros.nodes.smoother', '--ros-args'],
+    proc = subprocess.Popen([sys.executable, '-m', f'bip_ros.ros.nodes.{module}', '--ros-args',
+                             *args],
                             env=env, cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
-        time.sleep(6.0)
+        time.sleep(8.0)
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=120)
     finally:
