@@ -5,8 +5,9 @@ node and shut rclpy down (which finalizes rcutils logging: the ``~/.ros/log`` fi
 and closed), nothing is left to do but interpreter finalization: module teardown, C++
 destructors of the rclpy/Fast DDS bindings. Under load that took 0.2-2.9 s per node (see
 ``bench/node_exit.py``), enough for ``ros2 launch`` to SIGKILL nodes after its 10 s. So when a
-node runs as its own process, :func:`exit_now` flushes Python's and C's output streams, runs
-the ``atexit`` handlers (Python logging among them) and leaves with ``os._exit(code)``.
+node runs as its own process, :func:`exit_now` destroys rclpy's default context (the Fast
+DDS participant and its ``/dev/shm`` segments go), flushes Python's and C's output streams,
+runs the ``atexit`` handlers (Python logging among them) and leaves with ``os._exit(code)``.
 
 It applies only when :func:`own_process` says so: ``run()`` called from a node's ``main()``
 (or directly) at the top level of the ``__main__`` module, with no argument list, on the main
