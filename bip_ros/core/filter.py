@@ -68,6 +68,10 @@ class FilterConfig:
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
     # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
     pause_hold: bool = False
+    # relative phase-velocity process noise: the acceleration noise scales with
+    # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a
+    # share of itself); None: the paper's constant noise
+    velocity_noise_floor: float | None = None
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -82,6 +86,9 @@ class FilterConfig:
             raise ValueError('filter config measurement_noise_scale must be > 0')
         if not 0.0 <= self.initial_phase <= 1.0:
             raise ValueError(f'filter config initial_phase must lie in [0, 1], got {self.initial_phase}')
+        f = self.velocity_noise_floor
+        if f is not None and not (math.isfinite(f) and f > 0):
+            raise ValueError(f'filter config velocity_noise_floor must be > 0 or None, got {f}')
         if int(self.pending_limit) < 1:
             raise ValueError('filter config pending_limit must be >= 1')
         if int(self.max_rollout_samples) < 2:
@@ -317,7 +324,12 @@ class BipFilter:
         P[:, 0] += dt * P[:, 1]              # G' on the right: P_aa only
         if dt != self._q_dt:
             self._q_dt, self._q = dt, process_noise(dt, self.phase_accel_noise)
-        P[:2, :2] += self._q
+        floor = self.config.velocity_noise_floor
+        if floor is None:
+            P[:2, :2] += self._q
+        else:                                # noise std proportional to the velocity
+            r = max(float(mu[1]) / self.model.phase_velocity_mean, floor)
+            P[:2, :2] += (r * r) * self._q
         self.time += dt                      # the end-rest floor at the new clock
         self._clip()
 
