@@ -32,6 +32,9 @@ bip_node's ``stillness_false_alarm``; 0: the paper's constant-velocity model eve
 The phase process noise is the model's (chosen at training by cross-validation,
 ``bip_ros.core.tuning``) unless ``FilterConfig.phase_accel_noise`` overrides it; every update
 records the predictive log-likelihood of its observation (``last_log_likelihood``).
+``FilterConfig.velocity_noise_floor`` (off) scales that noise by ``(v / v_prior)^2``, at least
+the floor squared: a tempo that wanders by a share of itself, so faster estimates are less
+certain (``bench/velocity_spread.py`` measures what it does to report claim 2).
 """
 from __future__ import annotations
 
