@@ -32,6 +32,9 @@ bip_node's ``stillness_false_alarm``; 0: the paper's constant-velocity model eve
 The phase process noise is the model's (chosen at training by cross-validation,
 ``bip_ros.core.tuning``) unless ``FilterConfig.phase_accel_noise`` overrides it; every update
 records the predictive log-likelihood of its observation (``last_log_likelihood``).
+``FilterConfig.velocity_noise_floor`` (off) scales that noise by ``(v / v_prior)^2``, at least
+the floor squared: a tempo that wanders by a share of itself, so faster estimates are less
+certain (``bench/velocity_spread.py`` measures what it does to report claim 2).
 """
 from __future__ import annotations
 
@@ -68,6 +71,10 @@ class FilterConfig:
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
     # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
     pause_hold: bool = False
+    # relative phase-velocity process noise: the acceleration noise scales with
+    # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a
+    # share of itself); None: the paper's constant noise
+    velocity_noise_floor: float | None = None
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -82,6 +89,9 @@ class FilterConfig:
             raise ValueError('filter config measurement_noise_scale must be > 0')
         if not 0.0 <= self.initial_phase <= 1.0:
             raise ValueError(f'filter config initial_phase must lie in [0, 1], got {self.initial_phase}')
+        f = self.velocity_noise_floor
+        if f is not None and not (math.isfinite(f) and f > 0):
+            raise ValueError(f'filter config velocity_noise_floor must be > 0 or None, got {f}')
         if int(self.pending_limit) < 1:
             raise ValueError('filter config pending_limit must be >= 1')
         if int(self.max_rollout_samples) < 2:
@@ -317,7 +327,12 @@ class BipFilter:
         P[:, 0] += dt * P[:, 1]              # G' on the right: P_aa only
         if dt != self._q_dt:
             self._q_dt, self._q = dt, process_noise(dt, self.phase_accel_noise)
-        P[:2, :2] += self._q
+        floor = self.config.velocity_noise_floor
+        if floor is None:
+            P[:2, :2] += self._q
+        else:                                # noise std proportional to the velocity
+            r = max(float(mu[1]) / self.model.phase_velocity_mean, floor)
+            P[:2, :2] += (r * r) * self._q
         self.time += dt                      # the end-rest floor at the new clock
         self._clip()
 
