@@ -159,8 +159,12 @@ class Recogniser:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Back to the prior, every filter reset: ready for the next interaction."""
-        for f in {id(f): f for f in self.filters + self._lik_filters}.values():
+        for f in self._lik_filters:
             f.reset()
+        # the primitives' own filters, when not the likelihood ones, are reset lazily and fed
+        # the observations so far as they lead (:meth:`_catch_up`): per primitive, how many
+        # of ``_seen`` its filter has assimilated since its reset (None: not reset yet)
+        self._synced: list[int | None] = [None] * len(self.names)
         self._seen: list[tuple[np.ndarray, float]] = []   # (y, dt) before a commit
         self._carry_dt = 0.0
         self.scores = self.log_prior.copy()
@@ -236,6 +240,8 @@ class Recogniser:
         filters keep the common ``observation_std_m`` (their phase noise follows)."""
         for f in self.filters:
             f.set_noise(phase_accel_noise, measurement_noise_scale)
+        if self.committed is None:      # before a commit: replayed with the new noise
+            self._synced = [None] * len(self.names)
         if self._lik_filters is not self.filters:
             for f in self._lik_filters:
                 f.set_noise(phase_accel_noise, 1.0)
@@ -274,7 +280,10 @@ class Recogniser:
             lam = self.config.forgetting
             self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
         self.n_observations += 1
-        return self._maybe_commit()
+        k = self._maybe_commit()
+        if k is None:
+            self._catch_up(self.leading)    # spreads the commit's replay over the observations
+        return k
 
     def _reach_log_likelihood(self) -> np.ndarray:
         """Snapshot evidence of the path so far (``core.reach``): the mean of the last
@@ -303,13 +312,29 @@ class Recogniser:
         if (self.n_observations >= int(self.config.min_observations)
                 and self._run >= int(self.config.stable_samples)):
             self.committed = k
-            f = self.filters[k]
-            if f is not self._lik_filters[k]:          # the tuned filter catches up
-                for y, dt in self._seen:
-                    f.assimilate(y, dt)
+            self._catch_up(k)
             self._seen = []
             return k
         return None
+
+    def _catch_up(self, k: int) -> None:
+        """Primitive ``k``'s own (tuned) filter, when it is not its likelihood filter, reset if
+        it was not since :meth:`reset` and fed the observations of ``_seen`` it has not had
+        yet, in order: at a commit it has then assimilated every observation of the
+        interaction, the same sequence as a one-off replay at the commit (the same numbers),
+        but the leading primitive's filter keeps up one observation at a time, so the commit's
+        observation (whose trajectory is the first one published) does not pay for the replay.
+        A change of the leading primitive, or new noise (:meth:`set_noise`), costs a replay."""
+        f = self.filters[k]
+        if f is self._lik_filters[k]:
+            return
+        done = self._synced[k]
+        if done is None:
+            f.reset()
+            done = 0
+        for y, dt in self._seen[done:]:
+            f.assimilate(y, dt)
+        self._synced[k] = len(self._seen)
 
 
 def commit_index(probabilities: np.ndarray, commit_probability: float,
