@@ -159,12 +159,18 @@ class Recogniser:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Back to the prior, every filter reset: ready for the next interaction."""
+        # the primitives' own filters, when not the likelihood ones, are fed the observations
+        # so far as they lead (:meth:`_catch_up`); ``_synced[k]``: how many of ``_seen``
+        # filter k has assimilated since its reset (None: it needs a reset first), so only
+        # the ones that ran are reset here
+        synced = getattr(self, '_synced', None)
+        for k, f in enumerate(self.filters):
+            if f is not self._lik_filters[k] and (synced is None or synced[k] != 0
+                                                   or k == self.committed):
+                f.reset()
         for f in self._lik_filters:
             f.reset()
-        # the primitives' own filters, when not the likelihood ones, are reset lazily and fed
-        # the observations so far as they lead (:meth:`_catch_up`): per primitive, how many
-        # of ``_seen`` its filter has assimilated since its reset (None: not reset yet)
-        self._synced: list[int | None] = [None] * len(self.names)
+        self._synced: list[int | None] = [0] * len(self.names)
         self._seen: list[tuple[np.ndarray, float]] = []   # (y, dt) before a commit
         self._carry_dt = 0.0
         self.scores = self.log_prior.copy()
@@ -241,7 +247,7 @@ class Recogniser:
         for f in self.filters:
             f.set_noise(phase_accel_noise, measurement_noise_scale)
         if self.committed is None:      # before a commit: replayed with the new noise
-            self._synced = [None] * len(self.names)
+            self._synced = [None if n != 0 else 0 for n in self._synced]
         if self._lik_filters is not self.filters:
             for f in self._lik_filters:
                 f.set_noise(phase_accel_noise, 1.0)
@@ -318,9 +324,9 @@ class Recogniser:
         return None
 
     def _catch_up(self, k: int) -> None:
-        """Primitive ``k``'s own (tuned) filter, when it is not its likelihood filter, reset if
-        it was not since :meth:`reset` and fed the observations of ``_seen`` it has not had
-        yet, in order: at a commit it has then assimilated every observation of the
+        """Primitive ``k``'s own (tuned) filter, when it is not its likelihood filter, fed the
+        observations of ``_seen`` it has not had yet, in order (after a reset where
+        :meth:`set_noise` made it start again): at a commit it has then assimilated every observation of the
         interaction, the same sequence as a one-off replay at the commit (the same numbers),
         but the leading primitive's filter keeps up one observation at a time, so the commit's
         observation (whose trajectory is the first one published) does not pay for the replay.

@@ -292,3 +292,48 @@ def test_an_unreadable_library_file_is_one_line_with_the_reason(tmp_path):
         PrimitiveLibrary.load(bad)
     with pytest.raises(ModelError, match='no such model file'):
         PrimitiveLibrary.load(tmp_path / 'none.npz')
+
+
+def test_the_leading_primitive_keeps_up_and_commits_with_the_numbers_of_a_full_replay(library):
+    """The leading primitive's own filter is fed each observation as it comes (so the commit
+    does not replay the whole interaction), and the committed filter ends bit-identical to one
+    reset, given the noise and fed every observation (dropouts' time carried) at the commit,
+    over two interactions, a dropout and a noise change before the commit."""
+    from bip_ros.core.filter import BipFilter
+    lib, _ = library
+    rec = Recogniser(lib, config=RecognitionConfig(forgetting=0.9, commit_probability=0.99,
+                                                   evidence='filter'))
+    for name, seed in (('bow', 21), ('nod', 22)):
+        rec.reset()
+        y = _fresh(library, name, seed=seed)
+        seen, carry, noise, after = [], 0.0, None, []
+        for t in range(y.shape[0]):
+            if t == 7 and rec.committed is None:
+                rec.advance(1.0 / RATE)                    # a dropout
+                carry += 1.0 / RATE
+                continue
+            if t == 3:
+                noise = (0.7, 1.3)
+                rec.set_noise(*noise)
+            was_committed = rec.committed is not None
+            rec.assimilate(y[t], 1.0 / RATE)
+            if was_committed:
+                after.append(y[t])
+                continue
+            seen.append((y[t], carry + 1.0 / RATE))
+            carry = 0.0
+            lead = rec.filters[rec.leading]
+            # kept up: it has had every observation so far (no replay left for the commit)
+            assert lead.time == pytest.approx(sum(dt for _, dt in seen), abs=1e-12)
+        assert rec.committed_name == name
+        ref = BipFilter(lib[name])
+        ref.set_noise(*noise)
+        for v, dt in seen:
+            ref.assimilate(v, dt)
+        for v in after:
+            ref.assimilate(v, 1.0 / RATE)
+        assert np.array_equal(rec.filter.mean(), ref.mean())
+        a, b = rec.rollout(time_step=0.1, with_std=True), ref.rollout(time_step=0.1,
+                                                                      with_std=True)
+        assert np.array_equal(a.controlled, b.controlled)
+        assert np.array_equal(a.controlled_std, b.controlled_std)
