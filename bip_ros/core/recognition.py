@@ -46,8 +46,10 @@ primitive), which makes every primitive explain every reach and ranks them by th
 alone. The recognition filters therefore use one common observation noise
 ``observation_std_m`` (m, data units) for every primitive, so the likelihoods differ by how
 well each primitive's prior over hand paths predicts the observed path. The filter that drives
-the robot after a commit is the primitive's own, tuned one: at the commit it is fed every
-observation of the interaction so far (a one-off replay, ~0.1 ms per observation).
+the robot after a commit is the primitive's own, tuned one: it has been fed every observation
+of the interaction by the commit, the leading primitive's (once over ``KEEP_UP_PROBABILITY``)
+one observation at a time as they come (~0.1 ms each), so the commit replays only what came
+before or a change of leader left.
 
 **Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
 reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
@@ -79,6 +81,11 @@ from .model import BipModel
 from .reach import ReachConfig, ReachLikelihood
 
 __all__ = ['RecognitionConfig', 'Recogniser', 'commit_index']
+
+#: a primitive leading with at least this probability has its own filter kept up with the
+#: observations before a commit (:meth:`Recogniser._catch_up`; timing only, not the numbers:
+#: below it, e.g. the still hand before the reach, no filter is fed twice)
+KEEP_UP_PROBABILITY = 0.5
 
 
 @dataclass(frozen=True)
@@ -287,8 +294,10 @@ class Recogniser:
             self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
         self.n_observations += 1
         k = self._maybe_commit()
-        if k is None:
-            self._catch_up(self.leading)    # spreads the commit's replay over the observations
+        if k is None:                       # spreads the commit's replay over the observations
+            lead = self.leading
+            if self.probabilities[lead] >= KEEP_UP_PROBABILITY:
+                self._catch_up(lead)
         return k
 
     def _reach_log_likelihood(self) -> np.ndarray:

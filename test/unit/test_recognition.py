@@ -6,7 +6,7 @@ from scipy.stats import multivariate_normal
 from bip_ros.core.filter import FilterConfig
 from bip_ros.core.library import PrimitiveLibrary, load_library
 from bip_ros.core.model import BipModel, ModelError
-from bip_ros.core.recognition import RecognitionConfig, Recogniser
+from bip_ros.core.recognition import KEEP_UP_PROBABILITY, RecognitionConfig, Recogniser
 from bip_ros.core.synthetic import make_demos, sample_demo
 
 from dense_ekf import DenseEkf, basis_row, weight_blocks
@@ -306,7 +306,7 @@ def test_the_leading_primitive_keeps_up_and_commits_with_the_numbers_of_a_full_r
     for name, seed in (('bow', 21), ('nod', 22)):
         rec.reset()
         y = _fresh(library, name, seed=seed)
-        seen, carry, noise, after = [], 0.0, None, []
+        seen, carry, noise, after, kept = [], 0.0, None, [], 0
         for t in range(y.shape[0]):
             if t == 7 and rec.committed is None:
                 rec.advance(1.0 / RATE)                    # a dropout
@@ -322,9 +322,12 @@ def test_the_leading_primitive_keeps_up_and_commits_with_the_numbers_of_a_full_r
                 continue
             seen.append((y[t], carry + 1.0 / RATE))
             carry = 0.0
-            lead = rec.filters[rec.leading]
-            # kept up: it has had every observation so far (no replay left for the commit)
-            assert lead.time == pytest.approx(sum(dt for _, dt in seen), abs=1e-12)
+            if rec.committed is None and rec.probabilities[rec.leading] >= KEEP_UP_PROBABILITY:
+                # kept up: it has had every observation so far (no replay left for a commit)
+                lead = rec.filters[rec.leading]
+                assert lead.time == pytest.approx(sum(dt for _, dt in seen), abs=1e-12)
+                kept += 1
+        assert kept >= 3
         assert rec.committed_name == name
         ref = BipFilter(lib[name])
         ref.set_noise(*noise)
