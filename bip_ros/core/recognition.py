@@ -46,8 +46,10 @@ primitive), which makes every primitive explain every reach and ranks them by th
 alone. The recognition filters therefore use one common observation noise
 ``observation_std_m`` (m, data units) for every primitive, so the likelihoods differ by how
 well each primitive's prior over hand paths predicts the observed path. The filter that drives
-the robot after a commit is the primitive's own, tuned one: at the commit it is fed every
-observation of the interaction so far (a one-off replay, ~0.1 ms per observation).
+the robot after a commit is the primitive's own, tuned one: it has been fed every observation
+of the interaction by the commit, the leading primitive's (once over ``KEEP_UP_PROBABILITY``)
+one observation at a time as they come (~0.1 ms each), so the commit replays only what came
+before or a change of leader left.
 
 **Commit.** Once ``min_observations`` have been assimilated and a primitive's probability
 reaches ``commit_probability``, the recogniser commits to it: from then on only that filter
@@ -79,6 +81,11 @@ from .model import BipModel
 from .reach import ReachConfig, ReachLikelihood
 
 __all__ = ['RecognitionConfig', 'Recogniser', 'commit_index']
+
+#: a primitive leading with at least this probability has its own filter kept up with the
+#: observations before a commit (:meth:`Recogniser._catch_up`; timing only, not the numbers:
+#: below it, e.g. the still hand before the reach, no filter is fed twice)
+KEEP_UP_PROBABILITY = 0.5
 
 
 @dataclass(frozen=True)
@@ -159,8 +166,18 @@ class Recogniser:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Back to the prior, every filter reset: ready for the next interaction."""
-        for f in {id(f): f for f in self.filters + self._lik_filters}.values():
+        # the primitives' own filters, when not the likelihood ones, are fed the observations
+        # so far as they lead (:meth:`_catch_up`); ``_synced[k]``: how many of ``_seen``
+        # filter k has assimilated since its reset (None: it needs a reset first), so only
+        # the ones that ran are reset here
+        synced = getattr(self, '_synced', None)
+        for k, f in enumerate(self.filters):
+            if f is not self._lik_filters[k] and (synced is None or synced[k] != 0
+                                                   or k == self.committed):
+                f.reset()
+        for f in self._lik_filters:
             f.reset()
+        self._synced: list[int | None] = [0] * len(self.names)
         self._seen: list[tuple[np.ndarray, float]] = []   # (y, dt) before a commit
         self._carry_dt = 0.0
         self.scores = self.log_prior.copy()
@@ -236,6 +253,8 @@ class Recogniser:
         filters keep the common ``observation_std_m`` (their phase noise follows)."""
         for f in self.filters:
             f.set_noise(phase_accel_noise, measurement_noise_scale)
+        if self.committed is None:      # before a commit: replayed with the new noise
+            self._synced = [None if n != 0 else 0 for n in self._synced]
         if self._lik_filters is not self.filters:
             for f in self._lik_filters:
                 f.set_noise(phase_accel_noise, 1.0)
@@ -274,7 +293,12 @@ class Recogniser:
             lam = self.config.forgetting
             self.scores = lam * self.scores + (1.0 - lam) * self.log_prior + ll
         self.n_observations += 1
-        return self._maybe_commit()
+        k = self._maybe_commit()
+        if k is None:                       # spreads the commit's replay over the observations
+            lead = self.leading
+            if self.probabilities[lead] >= KEEP_UP_PROBABILITY:
+                self._catch_up(lead)
+        return k
 
     def _reach_log_likelihood(self) -> np.ndarray:
         """Snapshot evidence of the path so far (``core.reach``): the mean of the last
@@ -303,13 +327,29 @@ class Recogniser:
         if (self.n_observations >= int(self.config.min_observations)
                 and self._run >= int(self.config.stable_samples)):
             self.committed = k
-            f = self.filters[k]
-            if f is not self._lik_filters[k]:          # the tuned filter catches up
-                for y, dt in self._seen:
-                    f.assimilate(y, dt)
+            self._catch_up(k)
             self._seen = []
             return k
         return None
+
+    def _catch_up(self, k: int) -> None:
+        """Primitive ``k``'s own (tuned) filter, when it is not its likelihood filter, fed the
+        observations of ``_seen`` it has not had yet, in order (after a reset where
+        :meth:`set_noise` made it start again): at a commit it has then assimilated every observation of the
+        interaction, the same sequence as a one-off replay at the commit (the same numbers),
+        but the leading primitive's filter keeps up one observation at a time, so the commit's
+        observation (whose trajectory is the first one published) does not pay for the replay.
+        A change of the leading primitive, or new noise (:meth:`set_noise`), costs a replay."""
+        f = self.filters[k]
+        if f is self._lik_filters[k]:
+            return
+        done = self._synced[k]
+        if done is None:
+            f.reset()
+            done = 0
+        for y, dt in self._seen[done:]:
+            f.assimilate(y, dt)
+        self._synced[k] = len(self._seen)
 
 
 def commit_index(probabilities: np.ndarray, commit_probability: float,
