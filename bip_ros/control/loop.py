@@ -8,6 +8,10 @@ hands the controller the real, longer step). When a tick starts more than
 resynchronised to now instead of bursting through the missed ticks, and ``overruns`` counts it.
 
 ``stats()`` gives the achieved rate and the p50/p99 of the measured periods over a window.
+
+``Pacer(period_s)`` keeps a rate for work triggered by events instead of a timer (bip_node
+publishes a trajectory from the hand observation itself, not from a free-running timer whose
+phase against the 30 Hz hand stream would add 0-33 ms of latency).
 """
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-__all__ = ['DeadlineLoop', 'LoopStats']
+__all__ = ['DeadlineLoop', 'LoopStats', 'Pacer']
 
 
 class LoopStats:
@@ -118,3 +122,36 @@ class DeadlineLoop:
                     except Exception:  # noqa: BLE001
                         pass
             nxt += period
+
+
+class Pacer:
+    """A rate kept by events: ``due(now)`` says whether the next event may be sent, ``sent(now)``
+    books one. ``now`` is in seconds (``time.monotonic()``).
+
+    The schedule advances by whole periods, so 30 Hz events paced to 10 Hz send every third
+    one, 10 Hz on average with no drift. An event up to ``early_fraction`` of a period before
+    its slot counts as due (jitter of the events must not push a send to the next event); a
+    send more than one period after its slot restarts the schedule from that send.
+    """
+
+    def __init__(self, period_s: float, early_fraction: float = 0.25) -> None:
+        if not (isinstance(period_s, (int, float)) and np.isfinite(period_s) and period_s > 0):
+            raise ValueError(f'period_s must be finite and > 0, got {period_s!r}')
+        if not 0.0 <= early_fraction < 1.0:
+            raise ValueError(f'early_fraction must be in [0, 1), got {early_fraction!r}')
+        self.period_s = float(period_s)
+        self.early_s = float(early_fraction) * self.period_s
+        self._next: float | None = None     # the next slot; None: the first event is due
+
+    def due(self, now: float) -> bool:
+        return self._next is None or now >= self._next - self.early_s
+
+    def sent(self, now: float) -> None:
+        if self._next is None or now - self._next > self.period_s:
+            self._next = now + self.period_s
+        else:
+            self._next = max(self._next, now - self.early_s) + self.period_s
+
+    def reset(self) -> None:
+        """The next event is due at once (a new interaction, a new rate)."""
+        self._next = None

@@ -4,7 +4,10 @@ Every ``/human/right_hand`` observation that passes validation is assimilated as
 (``dt`` from the message stamps); ``/bip/phase`` is published with each update and
 ``/bip/trajectory`` (the predicted pressures from the current phase, plus ``lookahead_s``, to
 phase 1, one point every ``trajectory_dt`` s) at ``publish_rate_hz`` or after every
-observation (``publish_on_observation``).
+observation (``publish_on_observation``). The rate is paced from the observations themselves
+(:class:`~bip_ros.control.loop.Pacer`: the observation that falls due is published at once, so
+the latency is the update's, not the phase of a timer against the hand stream); a timer at the
+same rate publishes a fresh estimate only when no observation came for half a period.
 
 Interaction logic (``/bip/active``, latched): :mod:`bip_ros.core.interaction`, the rules the
 simulator's closed loop runs too. Idle: an interaction starts when the hand moves more than
@@ -38,6 +41,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from bip_ros import paths
+from bip_ros.control.loop import Pacer
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
 from bip_ros.core.feasible import ReachableSet
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
@@ -93,6 +97,7 @@ class BipNode(LifecycleNode):
         self.hand_rate = RateMeter()
         self.traj_rate = RateMeter()
         self._build_times = collections.deque(maxlen=500)
+        self.pacer = Pacer(1.0 / float(self.p['publish_rate_hz']))
         self.interactions = 0
         self._reset_interaction_state()
 
@@ -242,6 +247,7 @@ class BipNode(LifecycleNode):
     def _make_publish_timer(self) -> None:
         if self.pub_timer is not None:
             self.destroy_timer(self.pub_timer)
+        self.pacer = Pacer(1.0 / float(self.p['publish_rate_hz']))
         self.pub_timer = self.create_timer(1.0 / float(self.p['publish_rate_hz']),
                                            self._on_publish_timer)
 
@@ -251,6 +257,9 @@ class BipNode(LifecycleNode):
         self._active_published = None
         self.last_stamp = None          # stamp of the last accepted observation
         self.fresh = False              # an observation since the last trajectory
+        self._obs_mono = -np.inf        # time.monotonic() of the last assimilated observation
+        if getattr(self, 'pacer', None) is not None:
+            self.pacer.reset()
 
     @property
     def active(self) -> bool:
@@ -340,7 +349,8 @@ class BipNode(LifecycleNode):
         self._publish_phase()
         self.fresh = True
         self._apply(it.observe(stamp, y, self.filter.phase, now=now))
-        if it.active and self.p['publish_on_observation']:
+        self._obs_mono = time.monotonic()
+        if it.active and (self.p['publish_on_observation'] or self.pacer.due(self._obs_mono)):
             self._publish_trajectory()
 
     def _on_tracking(self, msg: Bool) -> None:
@@ -366,7 +376,11 @@ class BipNode(LifecycleNode):
             self.pub_interaction.publish(interaction_message(f, stamp))
 
     def _on_publish_timer(self) -> None:
-        if self.active and self.fresh and not self.p['publish_on_observation']:
+        """The fallback: a fresh estimate that no observation published (the hand stream
+        stopped or thinned out right after it)."""
+        now = time.monotonic()
+        if (self.active and self.fresh and not self.p['publish_on_observation']
+                and self.pacer.due(now) and now - self._obs_mono >= 0.5 * self.pacer.period_s):
             self._publish_trajectory()
 
     def build_trajectory(self, stamp) -> tuple[JointTrajectory, JointTrajectory | None]:
@@ -396,6 +410,7 @@ class BipNode(LifecycleNode):
             self.pub_traj_std.publish(std)
         self._build_times.append((time.perf_counter() - t0) * 1e3)
         self.traj_rate.tick()
+        self.pacer.sent(time.monotonic())
         self.fresh = False
 
     # ------------------------------------------------------------------ services
