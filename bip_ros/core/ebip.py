@@ -75,7 +75,7 @@ class EnsembleConfig:
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
     # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
-    pause_hold: bool = False
+    pause_hold: bool = True
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -304,7 +304,7 @@ class EnsembleBipFilter:
             self._start_at_onset()
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
-                                               self._end_hand, self._t_end)
+                                               self._end_score, self._t_end)
             if self._pause.timed_out:
                 self._arrive(y)
             elif self._pause.paused:
@@ -359,13 +359,19 @@ class EnsembleBipFilter:
         self.predict(dt)
         self.update(y_obs)
 
-    def _end_hand(self) -> np.ndarray:
-        """The observed DoFs at phase 1 under the ensemble's mean weights, data units."""
-        h = np.empty(self._obs.size)
-        w_obs = self._mu[2:self._n_a]
+    def _end_score(self, y: np.ndarray) -> float:
+        """Squared distance of ``y`` (data units) from the ensemble's mean hand at phase 1,
+        whitened by the members' spread there plus the observation noise
+        (:class:`bip_ros.core.stillness.PauseWatch`: has the partner arrived?)."""
+        w_obs = self._A[:, 2:self._n_a] + self._mu[2:self._n_a]       # (E, observed weights)
+        h = np.empty((self._E, self._obs.size))
         for basis, rows, widx in self._obs_groups:
-            h[rows] = w_obs[widx] @ basis.values(np.ones(1))[0]
-        return self.model.from_scaled(h[None], self._obs)[0]
+            h[:, rows] = np.einsum('b,ekb->ek', basis.values(np.ones(1))[0], w_obs[:, widx])
+        mean = h.mean(axis=0)
+        d = h - mean
+        S = d.T @ d / (self._E - 1) + np.diag(self._R_diag)
+        e = (np.asarray(y, float) - self._z_off) * self._z_inv_scale - mean
+        return float(e @ np.linalg.solve(S, e))
 
     def _arrive(self, y: np.ndarray) -> None:
         """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the

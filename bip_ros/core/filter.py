@@ -70,7 +70,7 @@ class FilterConfig:
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
     # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
-    pause_hold: bool = False
+    pause_hold: bool = True
     # relative phase-velocity process noise: the acceleration noise scales with
     # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a
     # share of itself); None: the paper's constant noise
@@ -203,7 +203,7 @@ class BipFilter:
         self._pending_limit = int(self.config.pending_limit)
         self._H = np.zeros((self._obs.size, self._n_a))
         self._q_dt, self._q = None, None
-        self._obs_end = None                 # basis rows at phase 1 (_end_hand)
+        self._obs_end = None                 # d h(1) / d a (_end_score)
         self._rest = self._rest_regions()
         self.reset()
 
@@ -352,7 +352,7 @@ class BipFilter:
             self._start_at_onset()
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
-                                               self._end_hand, self._t_end)
+                                               self._end_score, self._t_end)
             if self._pause.timed_out:
                 self._arrive(y)
             elif self._pause.paused:
@@ -419,16 +419,20 @@ class BipFilter:
         self.predict(dt)
         self.update(y_obs)
 
-    def _end_hand(self) -> np.ndarray:
-        """The observed DoFs at phase 1 under the current mean weights, data units."""
-        if self._obs_end is None:
-            self._obs_end = [(rows, widx, basis.values(np.ones(1))[0])
-                             for basis, rows, widx in self._obs_groups]
-        h = np.empty(self._obs.size)
-        w_obs = self._mu_a[2:]
-        for rows, widx, v in self._obs_end:
-            h[rows] = w_obs[widx] @ v
-        return h * self._obs_scale + self._obs_offset
+    def _end_score(self, y: np.ndarray) -> float:
+        """Squared distance of ``y`` (data units) from the predicted hand at phase 1, whitened
+        by its posterior covariance (observed weights) plus the observation noise
+        (:class:`bip_ros.core.stillness.PauseWatch`: has the partner arrived?)."""
+        if self._obs_end is None:            # the basis rows at phase 1, as d h(1) / d a
+            self._obs_end = np.zeros((self._obs.size, self._n_a))
+            for basis, rows, widx in self._obs_groups:
+                v1 = basis.values(np.ones(1))[0]
+                for r, ix in zip(rows, widx):
+                    self._obs_end[r, 2 + ix] = v1
+        J = self._obs_end
+        e = (np.asarray(y, float) - self._z_off) * self._z_inv_scale - J @ self._mu_a
+        S = J @ self._P_aa @ J.T + self._R
+        return float(e @ np.linalg.solve(S, e))
 
     def _arrive(self, y: np.ndarray) -> None:
         """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the

@@ -30,8 +30,9 @@ nothing observed could restart it). The rules below replace the model where it h
 * **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
   partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
   hand, from the phase the filter had then to the phase it has now, has moved away from it
-  by more than ``threshold`` (and the hand is not at the prior's end): the partner is not
-  where the filter's pace puts them but where they were, so they have stopped. The filter
+  by more than ``threshold``, and the hand is not where the filter expects the reach to end
+  (:func:`arrival_threshold`): the partner is not where the filter's pace puts them but
+  where they were, so they have stopped. The filter
   then holds the phase and reports a phase velocity of 0 (an explicit stopped mode: the
   constant-velocity model would instead carry the phase on, the weights absorbing the
   mismatch, and the end-rest floor would mistake the pause for the arrival), skips the still
@@ -42,6 +43,19 @@ nothing observed could restart it). The rules below replace the model where it h
   would have ended) is taken for an arrival, when the hand stopped, short of where the
   prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
   pace from the stop (from the time-out if that is already over); no pause after that.
+
+Pause or arrival? A hand that stops short of where the *prior* ends may have arrived: a
+partner faster than the filter (the phase lags the stop) or one whose reach ends elsewhere
+(demonstrators' final hands spread 7-8 cm per axis). A position test against the prior's end
+spread cannot tell that from a pause mid-reach, but the filter's *posterior* can: having
+followed this partner's reach, its belief of where this reach ends, ``h(1)`` under the
+posterior weights, has covariance ``J P J'`` (``J`` the basis row at phase 1). The stop is
+an arrival when the still hand is within that covariance plus the observation noise of the
+predicted end (the whitened squared distance under the ``1 - ARRIVAL_LEVEL`` chi-square
+quantile), a pause when that hypothesis is rejected. The level is large on purpose (0.05,
+against the still test's 1e-3): a pause taken for an arrival makes the robot finish the
+handshake while the partner waits, an arrival taken for a pause only makes it wait until the
+deadline below, so the rule leans to pauses.
 
 The threshold is the ``1 - false_alarm`` quantile of the chi-square distribution with
 ``D_o`` degrees of freedom, on the difference of two observations whitened by twice a still
@@ -61,7 +75,7 @@ import numpy as np
 from .model import BipModel
 
 __all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset',
-           'stillness_threshold',
+           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
 
@@ -78,6 +92,19 @@ def stillness_threshold(false_alarm: float, n_observed: int) -> float:
         return math.inf
     from scipy.stats import chi2
     return float(chi2.isf(false_alarm, int(n_observed)))
+
+
+ARRIVAL_LEVEL = 0.05
+"""Probability that the pause rule takes a partner who arrived where the filter's posterior
+puts the end of the reach for one who paused (module docstring)."""
+
+
+def arrival_threshold(n_observed: int, level: float = ARRIVAL_LEVEL) -> float:
+    """Squared whitened distance from the filter's predicted end hand (posterior plus
+    observation noise) below which a stopped hand counts as arrived (chi-square ``1 - level``
+    quantile, ``n_observed`` degrees of freedom)."""
+    from scipy.stats import chi2
+    return float(chi2.isf(level, int(n_observed)))
 
 
 def prior_observed_mean(model: BipModel, phases: np.ndarray) -> np.ndarray:
@@ -283,6 +310,7 @@ class PauseWatch:
 
     def __init__(self, rest: RestRegions) -> None:
         self.rest = rest
+        self.arrival = arrival_threshold(rest.test.inv_var.size)
         self.paused = False
         self.timed_out = False                  # the last pause outlasted the deadline
         self.arrived = False                    # ... so the partner arrived: no more pauses
@@ -291,11 +319,14 @@ class PauseWatch:
         self.since = 0.0                        # filter time the last pause began
 
     def observe(self, t: float, y: np.ndarray, phase: float,
-                end_hand: Callable[[], np.ndarray], deadline: float = math.inf) -> float:
+                end_score: Callable[[np.ndarray], float], deadline: float = math.inf) -> float:
         """One observation ``y`` at filter time ``t`` with the filter at ``phase`` (before its
-        update); ``end_hand()``: the filter's own mean hand at phase 1 (data units: a partner
-        who arrived where this partner's reach ends has not paused, even if the prior's
-        reach would go on). Returns the length (s) of a pause that this observation ends,
+        update); ``end_score(y)``: the squared distance of ``y`` from the filter's own
+        predicted hand at phase 1, whitened by that prediction's posterior covariance plus
+        the observation noise (a partner who stopped where the filter believes this reach
+        ends has arrived, not paused, even if the prior's reach would go on; compared with
+        :func:`arrival_threshold`, only when the hand is still away from the filter's pace).
+        Returns the length (s) of a pause that this observation ends,
         else 0. A pause still going at ``deadline`` (filter time) ends with
         :attr:`timed_out` set (the filter then takes the partner to have arrived)."""
         rest = self.rest
@@ -308,7 +339,7 @@ class PauseWatch:
             self.paused, self.timed_out, self.arrived = False, True, True
         elif not (self.paused or self.arrived) and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
-            if rest.test.moved(y, ahead) and not rest.at_end(y, end_hand()):
+            if rest.test.moved(y, ahead) and end_score(y) > self.arrival:
                 self.paused, self.since = True, t
         return 0.0
 
