@@ -73,8 +73,8 @@ class EnsembleConfig:
     form: str = 'sqrt'                    # 'sqrt' (ETKF transform) or 'perturbed' observations
     jitter: float = 0.0                   # regularising weight noise (x prior std) on demo draws
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
-    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
-    # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
+    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
+    # where the posterior predicts the reach's end is an arrival, not a pause)
     pause_hold: bool = True
 
     def validate(self) -> None:

@@ -68,8 +68,8 @@ class FilterConfig:
     # per-observation probability that the still-hand test takes a still hand for a moving
     # one (bip_ros.core.stillness); 0: no onset hold and no end-rest floor
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
-    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch); off by
-    # default: it takes some arrivals short of the prior's end for pauses (bip-ros report)
+    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
+    # where the posterior predicts the reach's end is an arrival, not a pause)
     pause_hold: bool = True
     # relative phase-velocity process noise: the acceleration noise scales with
     # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a

@@ -305,7 +305,9 @@ class PauseWatch:
 
     Fed every observation after the onset (:meth:`observe`); :attr:`paused` says whether the
     filter holds the phase now. Only the hand where it last moved and the filter's phase then
-    are kept, so a step costs two table look-ups and two whitened distances.
+    are kept, so a step costs two table look-ups and two whitened distances (and, when the
+    hand is still away from the filter's pace, the filter's ``end_score``: one ``D_o x D_o``
+    solve).
     """
 
     def __init__(self, rest: RestRegions) -> None:

@@ -21,8 +21,13 @@ def _regions(rest_phase=0.8):
     return RestRegions(StillnessTest(np.ones(1), 1.0), 0.0, rest_phase, hand, np.ones(1))
 
 
-def _far_end():
-    return np.array([100.0])
+def _end_at(end, var=0.1):
+    """``end_score`` of a filter that predicts the reach to end at ``end`` with posterior plus
+    noise variance ``var``."""
+    return lambda y: float(((np.asarray(y) - end) ** 2 / var).sum())
+
+
+_far_end = _end_at(100.0)
 
 
 def test_still_hand_where_the_prior_moves_is_a_pause_and_motion_ends_it():
@@ -50,11 +55,13 @@ def test_no_pause_in_the_end_rest_nor_at_the_filters_end_hand():
     w.observe(0.0, np.array([2.0]), 0.2, _far_end)
     w.observe(0.2, np.array([2.0]), 0.35, _far_end)       # past rest_phase: the end rule's
     assert not w.paused
+    # chi-square 0.95 quantile, 1 degree of freedom: 3.84
+    assert w.arrival == pytest.approx(3.841, abs=1e-3)
     w = PauseWatch(_regions())
-    w.observe(0.0, np.array([2.0]), 0.2, lambda: np.array([2.5]))
-    w.observe(0.2, np.array([2.0]), 0.35, lambda: np.array([2.5]))   # arrived (within 1)
+    w.observe(0.0, np.array([2.0]), 0.2, _end_at(2.5))
+    w.observe(0.2, np.array([2.0]), 0.35, _end_at(2.5))      # 0.5 short, score 2.5: arrived
     assert not w.paused
-    w.observe(0.3, np.array([2.0]), 0.35, lambda: np.array([3.5]))   # 1.5 short of the end
+    w.observe(0.3, np.array([2.0]), 0.35, _end_at(2.5, var=0.05))  # score 5: not there yet
     assert w.paused
 
 
@@ -122,14 +129,35 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
-def test_pause_hold_is_off_by_default(model):
+def test_pause_hold_is_on_by_default(model):
+    assert FilterConfig().pause_hold and EnsembleConfig().pause_hold
     for filt in (BipFilter(model, FilterConfig(initial_phase=0.3)),
                  EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16))):
-        y = _hand(model, 0.3)
-        for k in range(60):
-            filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
-            assert not filt.paused
-        assert filt._pause is None
+        assert filt._pause is not None
+
+
+def test_end_score_is_the_posterior_predictive_distance_of_the_end_hand(model):
+    """EKF: ``(y - h(1))' (H1 P H1' + R)^-1 (y - h(1))`` from the full covariance; eBIP: the
+    same from the members' spread (agreeing with the EKF's within sampling error)."""
+    reg = rest_regions(model, 1e-3)
+    ekf = BipFilter(model, FilterConfig(initial_phase=reg.onset_phase, full_covariance=True))
+    ebip = EnsembleBipFilter(model, EnsembleConfig(initial_phase=reg.onset_phase,
+                                                   ensemble_size=2000, seed=3))
+    for k in range(10):
+        y = _hand(model, reg.onset_phase + 0.01 * k)
+        for f in (ekf, ebip):
+            f.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
+    y = _hand(model, 0.5 * (reg.onset_phase + reg.rest_phase))
+    sl, obs = model.weight_slices(), model.observed_idx
+    H = np.zeros((obs.size, 2 + model.n_weights))
+    for i, d in enumerate(obs):
+        H[i, 2 + np.arange(model.n_weights)[sl[d]]] = model.bases[d].values(np.ones(1))[0]
+    e = model.to_scaled(y, obs) - H @ ekf.mean()
+    S = H @ ekf.covariance() @ H.T + np.diag(model.noise_var[obs])
+    dense = float(e @ np.linalg.solve(S, e))
+    assert ekf._end_score(y) == pytest.approx(dense, rel=1e-9)
+    assert ebip._end_score(y) == pytest.approx(dense, rel=0.15)
+    assert ekf._end_score(_hand(model, 1.0)) < dense
 
 
 def test_rules_off_never_pause(model):
