@@ -5,6 +5,7 @@ import pytest
 from scipy.special import logsumexp
 from scipy.stats import multivariate_normal
 
+from bip_ros.core.filter import FilterConfig
 from bip_ros.core.library import PrimitiveLibrary
 from bip_ros.core.model import BipModel
 from bip_ros.core.reach import ReachConfig, ReachLikelihood, end_point_prior
@@ -175,7 +176,9 @@ def test_recogniser_reach_evidence_is_the_snapshot_of_the_smoothed_path(library)
 @pytest.mark.parametrize('name', list(ENDS))
 def test_recogniser_commits_on_shape_at_any_speed_then_resets(library, name):
     rng = np.random.default_rng(7)
-    rec = Recogniser(library, config=RecognitionConfig())
+    # pause rule off: n_updates below counts Kalman updates, and the rule skips the samples
+    # it holds the phase through (a reach's slow start can be one, test_pause.py)
+    rec = Recogniser(library, FilterConfig(pause_hold=False), config=RecognitionConfig())
     commits = []
     for n_move in (25, 60, 120):                 # fast, normal, slow: the same path
         rec.reset()
