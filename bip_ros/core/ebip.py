@@ -75,7 +75,7 @@ class EnsembleConfig:
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
     # where the posterior predicts the reach's end is an arrival, not a pause)
-    pause_hold: bool = True
+    pause_hold: bool = False
 
     def validate(self) -> None:
         q = self.phase_accel_noise

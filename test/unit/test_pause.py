@@ -129,11 +129,15 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
-def test_pause_hold_is_on_by_default(model):
-    assert FilterConfig().pause_hold and EnsembleConfig().pause_hold
-    for filt in (BipFilter(model, FilterConfig(initial_phase=0.3)),
-                 EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16))):
-        assert filt._pause is not None
+def test_pause_hold_is_off_by_default_and_on_when_asked(model):
+    # Off: with it on, the handwritten set (one observed DoF of a 2-D stroke, where a still x
+    # is no pause of the partner) is worse at 50 / 75 % (0.170 / 0.112 against 0.160 / 0.080).
+    assert not FilterConfig().pause_hold and not EnsembleConfig().pause_hold
+    for on in (False, True):
+        for filt in (BipFilter(model, FilterConfig(initial_phase=0.3, pause_hold=on)),
+                     EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16,
+                                                             pause_hold=on))):
+            assert (filt._pause is not None) is on
 
 
 def test_end_score_is_the_posterior_predictive_distance_of_the_end_hand(model):
