@@ -14,6 +14,7 @@ from driver_harness import ReferenceFeed, driver_overrides
 from node_harness import NodeRig, spin
 from rclpy.lifecycle import TransitionCallbackReturn
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -23,7 +24,7 @@ from bip_ros.params import MuscleSet
 from bip_ros.ros.convert import joint_state, now_sec, sec_to_stamp
 from bip_ros.ros.nodes.bip_node import BipNode
 from bip_ros.ros.nodes.pam_driver import PamDriver
-from bip_ros.ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from bip_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from bip_ros.ros.runtime import TransitionFailed, bring_up
 from bip_ros.sim.plant import PlantParams
 
@@ -231,8 +232,12 @@ def test_bring_up_drives_autostart_nodes_and_reports_a_failure():
 def test_bip_node_is_driven_from_outside(tmp_path):
     rig = NodeRig(name='bip_lifecycle_test')
     active = []
+    # latched, and deep enough that the True of a short interaction is not overwritten by
+    # its False before the executor takes it (LATCHED_QOS keeps 1)
+    latched_10 = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
     rig.node.create_subscription(Bool, '/bip/active', lambda m: active.append(m.data),
-                                 LATCHED_QOS)
+                                 latched_10)
     bip = rig.add(BipNode(parameter_overrides=[Parameter('autostart', value=False)]))
     ex = rig.ex
     try:

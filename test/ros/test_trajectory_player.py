@@ -126,8 +126,10 @@ def test_rate_limit_holds_when_the_trajectory_starts_far_from_rest(make_rig, tmp
     at = next(t for t, p in r.refs if p[J] >= target - 1.0)
     slew_s = 300000.0 / (MUSCLES.max_rate_pa_s[J] * frac)        # 1.2 s at the limit
     print(f'\nFAR: 300 kPa in {at - moving[0]:.3f} s (rate limit: >= {slew_s:.3f} s)')
-    tick_s = 1.0 / r.player.p['rate_hz']
-    assert at - moving[0] >= slew_s - tick_s - 1e-6             # never faster (one tick)
+    # the first moving reference already carries one step, of at most the limiter's dt cap
+    # (a late tick's measured dt, up to max_dt_s, not the nominal 1 / rate_hz)
+    step_s = r.player.playback.limiter.max_dt_s
+    assert at - moving[0] >= slew_s - step_s - 1e-6             # never faster (one step)
     assert _rate_ok(r.refs, MUSCLES.max_rate_pa_s * frac, r.player)
     assert r.wait_state('done', timeout=10.0)
     assert r.player.playback.limiter.rate_hits > 0               # the limiter did act
