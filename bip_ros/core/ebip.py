@@ -47,7 +47,7 @@ from bip_ros.params import node_spec
 from .filter import (Rollout, _basis_groups, check_false_alarm, default_stillness_false_alarm,
                      process_noise, resolve_phase_accel_noise, rollout_grid)
 from .model import BipModel
-from .stillness import HeldSamples, PauseWatch, replay_onset, rest_regions
+from .stillness import HeldSamples, PauseWatch, arrive, replay_onset, rest_regions
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
@@ -306,7 +306,7 @@ class EnsembleBipFilter:
             self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
                                                self._end_score, self._t_end)
             if self._pause.timed_out:
-                self._arrive(y)
+                arrive(self, self._mu, y)
             elif self._pause.paused:
                 return                       # stopped in the reach: nothing to learn
         if self._mu[0] >= self._rest.rest_phase:
@@ -372,17 +372,6 @@ class EnsembleBipFilter:
         S = d.T @ d / (self._E - 1) + np.diag(self._R_diag)
         e = (np.asarray(y, float) - self._z_off) * self._z_inv_scale - mean
         return float(e @ np.linalg.solve(S, e))
-
-    def _arrive(self, y: np.ndarray) -> None:
-        """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the
-        partner arrived when the hand stopped; the end rest from ``rest_phase`` on, at the
-        mean pace from the stop (from now if that would already be over)."""
-        mu = self._mu
-        mu[0] = min(max(mu[0], self._rest.rest_phase), 1.0)
-        self._end_ref, self._end_still = y.copy(), True
-        v0 = self.model.phase_velocity_mean
-        t_end = self._rest.end_time(self._pause.since, float(mu[0]), v0)
-        self._t_end = t_end if t_end > self.time else self._rest.end_time(self.time, float(mu[0]), v0)
 
     def _start_at_onset(self) -> None:
         """As :meth:`BipFilter._start_at_onset`: replay the held observations."""

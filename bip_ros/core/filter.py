@@ -48,7 +48,7 @@ from scipy.linalg.lapack import dpotrf, dtrtri
 from bip_ros.params import node_spec
 
 from .model import BipModel
-from .stillness import HeldSamples, PauseWatch, RestRegions, replay_onset, rest_regions
+from .stillness import HeldSamples, PauseWatch, RestRegions, arrive, replay_onset, rest_regions
 
 
 @dataclass
@@ -354,7 +354,7 @@ class BipFilter:
             self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
                                                self._end_score, self._t_end)
             if self._pause.timed_out:
-                self._arrive(y)
+                arrive(self, self._mu_a, y)
             elif self._pause.paused:
                 return                       # stopped in the reach: nothing to learn
         if self._mu_a[0] >= self._rest.rest_phase:
@@ -433,17 +433,6 @@ class BipFilter:
         e = (np.asarray(y, float) - self._z_off) * self._z_inv_scale - J @ self._mu_a
         S = J @ self._P_aa @ J.T + self._R
         return float(e @ np.linalg.solve(S, e))
-
-    def _arrive(self, y: np.ndarray) -> None:
-        """A pause outlasted the deadline (:class:`bip_ros.core.stillness.PauseWatch`): the
-        partner arrived when the hand stopped; the end rest from ``rest_phase`` on, at the
-        mean pace from the stop (from now if that would already be over)."""
-        mu = self._mu_a
-        mu[0] = min(max(mu[0], self._rest.rest_phase), 1.0)
-        self._end_ref, self._end_still = y.copy(), True
-        v0 = self.model.phase_velocity_mean
-        t_end = self._rest.end_time(self._pause.since, float(mu[0]), v0)
-        self._t_end = t_end if t_end > self.time else self._rest.end_time(self.time, float(mu[0]), v0)
 
     def _start_at_onset(self) -> None:
         """The hand has moved: replay the held observations (:meth:`HeldSamples.replay`:

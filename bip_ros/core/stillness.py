@@ -74,7 +74,7 @@ import numpy as np
 
 from .model import BipModel
 
-__all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset',
+__all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset', 'arrive',
            'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
@@ -364,3 +364,15 @@ def replay_onset(filt, rest: RestRegions, mean_velocity: float) -> tuple[bool, f
             filt._update(y, at_start)
     filt.time = now
     return long_wait, onset
+
+
+def arrive(filt, mu: np.ndarray, y: np.ndarray) -> None:
+    """A pause outlasted the deadline (:class:`PauseWatch`), in either filter (``mu``: its
+    state mean, phase first): the partner arrived when the hand stopped; the end rest from
+    ``rest_phase`` on, at the mean pace from the stop (from now if that would already be over)."""
+    rest = filt._rest
+    mu[0] = min(max(mu[0], rest.rest_phase), 1.0)
+    filt._end_ref, filt._end_still = y.copy(), True
+    v0 = filt.model.phase_velocity_mean
+    t_end = rest.end_time(filt._pause.since, float(mu[0]), v0)
+    filt._t_end = t_end if t_end > filt.time else rest.end_time(filt.time, float(mu[0]), v0)

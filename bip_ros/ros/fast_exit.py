@@ -53,6 +53,15 @@ def _other_live_threads() -> bool:
     return any(t.is_alive() and not t.daemon and t is not main for t in threading.enumerate())
 
 
+def _flush_py_streams() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):
+            pass
+
+
 def _flush_c_stdio() -> None:
     """fflush(NULL): rcutils console output written through C stdio (e.g. with
     ``RCUTILS_LOGGING_USE_STDOUT=1``) would otherwise be lost by ``os._exit``."""
@@ -81,21 +90,11 @@ def exit_now(code: int) -> None:
     """Destroy the rcl context, flush, run the ``atexit`` handlers, ``os._exit(code)``.
     Never returns."""
     _destroy_rcl_context()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            if stream is not None:
-                stream.flush()
-        except (OSError, ValueError):
-            pass
+    _flush_py_streams()
     try:
         atexit._run_exitfuncs()
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                if stream is not None:
-                    stream.flush()
-            except (OSError, ValueError):
-                pass
+        _flush_py_streams()
         _flush_c_stdio()
         os._exit(code)
 
