@@ -5,7 +5,8 @@ what it runs (bip_node settings matching the core ``BipPolicy``, the exact ``Par
 core scenario) and turns each monitored window into what the core path produces: a
 ``Recording`` (times relative to the go signal t0; the hand resampled onto the exact 30 Hz
 grid of the core path) and a ``PolicyHistory`` (one row per ``/bip/phase`` message, timed by
-the hand sample it followed; one ``InferenceStep`` per ``/bip/trajectory``). An interaction
+its stamp: the hand sample it followed, as the core path times its rows; one
+``InferenceStep`` per ``/bip/trajectory``). An interaction
 the graph cut short (``/bip/active`` False inside the window) or with too little data is
 retried once. Nothing here imports rclpy.
 """
@@ -52,28 +53,34 @@ def bip_node_params(phase_accel_noise: float) -> dict:
             **asdict(REPORT_INTERACTION)}
 
 
-def _history(w, h_t: np.ndarray, h_rx: np.ndarray) -> PolicyHistory:
-    """Phase rows timed by the newest hand sample the monitor had received before them, and
-    one inference step per trajectory (from the phase state it was built from)."""
-    rx_order = np.argsort(h_rx)
-    k = np.searchsorted(h_rx[rx_order], w.phase_rx, side='right') - 1
-    p_t = np.where(k >= 0, h_t[rx_order][np.clip(k, 0, None)], w.phase_rx - w.t0)
-    p_t = np.maximum.accumulate(np.maximum(p_t, 0.0))
+def _history(w, h_t: np.ndarray) -> PolicyHistory:
+    """Phase rows timed by their stamps (bip_node stamps ``/bip/phase`` with the hand sample
+    it assimilated, as the core path times a row by its sample) and one inference step per
+    trajectory, from the phase row of the same observation (the trajectory's stamp)."""
+    p_t = np.maximum.accumulate(np.maximum(w.phase_t - w.t0, 0.0))
     hist = PolicyHistory()
     hist.t = p_t.tolist()
     hist.phase, hist.phase_velocity, hist.phase_std, hist.phase_velocity_std = \
         (w.phase_v[:, j].tolist() for j in range(4))
-    for stamp, rx, times, pos in w.trajectories:
+    for stamp, _rx, times, pos in w.trajectories:
         if pos.size == 0:
             continue
-        j = int(np.searchsorted(w.phase_rx, rx, side='right')) - 1
-        ph = w.phase_v[max(j, 0)]
         stamp = stamp - w.t0
+        j = int(np.searchsorted(p_t, max(stamp, 0.0) + 1e-9, side='right')) - 1
+        ph = w.phase_v[max(j, 0)]
         hist.steps.append(InferenceStep(
             float(stamp), int(np.sum((h_t >= 0) & (h_t <= stamp + 1e-6))), float(ph[0]),
             float(ph[1]), float(ph[2]), float(ph[3]), np.asarray(times, float), None,
             np.asarray(pos, np.float32)))
     return hist
+
+
+def _late_hands(w) -> int:
+    """Phase rows the monitor received before the hand sample they followed (the receive
+    order the rows were once timed by; a measure of delivery under load)."""
+    rx = dict(zip(np.round(w.hand_t, 6), w.hand_rx))
+    return int(sum(1 for t, r in zip(np.round(w.phase_t, 6), w.phase_rx)
+                   if t in rx and rx[t] > r))
 
 
 def window_to_recording(w, info: dict, rate_hz: float = RATE_HZ
@@ -87,18 +94,19 @@ def window_to_recording(w, info: dict, rate_hz: float = RATE_HZ
         raise RuntimeError(f'too little data (hand {h_t.size}, reference {r_t.size}, state '
                            f'{s_t.size}, phase {w.phase_rx.size} messages)')
     order = np.argsort(h_t)
-    h_t, h_rx, h_v = h_t[order], w.hand_rx[order], w.hand_v[order]
+    h_t, h_v = h_t[order], w.hand_v[order]
     hand = np.column_stack([np.interp(grid, h_t, h_v[:, a]) for a in range(3)])
     inside = h_t[(h_t >= 0) & (h_t <= duration_s)]
     gaps = np.diff(np.concatenate([[0.0], inside, [grid[-1]]])) if inside.size else [duration_s]
     rec = Recording(grid, hand, r_t, w.reference_v, s_t, w.state_v, list(w.names),
                     {**info, 'runner': 'graph'})
-    hist = _history(w, h_t, h_rx)
+    hist = _history(w, h_t)
     end = w.t0 + duration_s
     cut = any(rx > w.t_call and not v for rx, v in w.active if rx < end)
     stats = {'hand_samples': int(inside.size), 'max_hand_gap_s': float(np.max(gaps)),
              'phase_messages': int(w.phase_rx.size), 'trajectories': len(hist.steps),
-             'references': int(r_t.size), 'states': int(s_t.size), 'cut_short': bool(cut)}
+             'references': int(r_t.size), 'states': int(s_t.size), 'cut_short': bool(cut),
+             'phase_before_hand': _late_hands(w)}
     return rec, hist, stats
 
 

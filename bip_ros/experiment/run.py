@@ -14,7 +14,7 @@ from bip_ros.experiment.statistics import ttc
 
 __all__ = ['Experiment', 'BipRun', 'run_experiment', 'training_demos', 'train_model', 'run_static',
            'run_static_leading', 'static_interactions', 'bip_scenarios', 'run_bip_core',
-           'run_bip_through_graph', 'collect_interactions']
+           'run_bip_through_graph', 'collect_interactions', 'core_policy_config']
 
 
 @dataclass
@@ -108,17 +108,26 @@ def bip_scenarios(size: ProtocolSize, seed: int) -> tuple[list, list]:
     return bip, pause
 
 
+def core_policy_config(q: float, lag_features: bool | None = None):
+    """The core path's ``BipPolicyConfig``: phase noise ``q``, rollouts capped at 300 points
+    (``graph_runner.bip_node_params`` gives bip_node the same); ``lag_features`` switches lag
+    compensation + feasibility (None: the graph's defaults)."""
+    from bip_ros.core.filter import FilterConfig
+    from bip_ros.sim.closed_loop import BipPolicyConfig
+    feat = {} if lag_features is None else {'compensate_lag': lag_features,
+                                            'feasible': lag_features}
+    return BipPolicyConfig(filter=FilterConfig(phase_accel_noise=q, max_rollout_samples=300),
+                           **feat)
+
+
 def run_bip_core(model, sim, partners: list, infos: list, duration_s: float, q: float,
                  seed: int, lag_features: bool | None = None) -> BipRun:
     """The BIP interactions on the core simulator (``sim.closed_loop.BipPolicy``);
     ``lag_features`` switches lag compensation + feasibility (None: the graph's defaults)."""
-    from bip_ros.core.filter import FilterConfig
-    from bip_ros.sim.closed_loop import BipPolicy, BipPolicyConfig
+    from bip_ros.sim.closed_loop import BipPolicy
     from bip_ros.sim.protocol import run_interactions
-    feat = {} if lag_features is None else {'compensate_lag': lag_features,
-                                            'feasible': lag_features}
-    policies = [BipPolicy(model, sim.muscles, BipPolicyConfig(filter=FilterConfig(
-        phase_accel_noise=q, max_rollout_samples=300), **feat)) for _ in partners]
+    policies = [BipPolicy(model, sim.muscles, core_policy_config(q, lag_features))
+                for _ in partners]
     recs = run_interactions(partners, policies, duration_s, sim=sim, seed=seed + 2, infos=infos)
     return BipRun(recs, [pol.history for pol in policies])
 

@@ -47,6 +47,7 @@ class GraphWindow:
     phase_v: np.ndarray        # (M, 4): phase, velocity and their stds
     trajectories: list         # (stamp, rx, times, positions) per /bip/trajectory
     active: list               # (rx, value) per /bip/active
+    phase_t: np.ndarray        # /bip/phase stamps: the hand sample each row followed
 
 
 @dataclass(frozen=True)
@@ -152,7 +153,8 @@ def _snapshot(mon, t0: float, t_call: float, duration_s: float, names: list) -> 
             np.asarray(mon.phase.rx, float)[pi],
             np.asarray([mon.phase.v[i] for i in pi], float).reshape(-1, 4),
             [(mon.traj.t[i], mon.traj.rx[i], *mon.traj.v[i]) for i in ti],
-            [(rx, v) for rx, v in zip(mon.active.rx, mon.active.v)])
+            [(rx, v) for rx, v in zip(mon.active.rx, mon.active.v)],
+            np.asarray(mon.phase.t, float)[pi])
 
 
 def _one_scenario(g, mon, cl, text_at: Callable[[float], str], duration_s: float,
