@@ -75,12 +75,14 @@ def _history(w, h_t: np.ndarray) -> PolicyHistory:
     return hist
 
 
-def _late_hands(w) -> int:
-    """Phase rows the monitor received before the hand sample they followed (the receive
-    order the rows were once timed by; a measure of delivery under load)."""
-    rx = dict(zip(np.round(w.hand_t, 6), w.hand_rx))
-    return int(sum(1 for t, r in zip(np.round(w.phase_t, 6), w.phase_rx)
-                   if t in rx and rx[t] > r))
+def _rx_misplaced(w) -> int:
+    """Phase rows that timing by receive order (the newest hand sample the monitor had
+    received before the row, how rows were once timed) would put at another sample than the
+    one they followed: a measure of delivery order under load."""
+    order = np.argsort(w.hand_rx)
+    k = np.searchsorted(w.hand_rx[order], w.phase_rx, side='right') - 1
+    by_rx = np.where(k >= 0, w.hand_t[order][np.clip(k, 0, None)], np.nan)
+    return int(np.sum(~np.isclose(by_rx, w.phase_t, rtol=0.0, atol=1e-6)))
 
 
 def window_to_recording(w, info: dict, rate_hz: float = RATE_HZ
@@ -106,7 +108,7 @@ def window_to_recording(w, info: dict, rate_hz: float = RATE_HZ
     stats = {'hand_samples': int(inside.size), 'max_hand_gap_s': float(np.max(gaps)),
              'phase_messages': int(w.phase_rx.size), 'trajectories': len(hist.steps),
              'references': int(r_t.size), 'states': int(s_t.size), 'cut_short': bool(cut),
-             'phase_before_hand': _late_hands(w)}
+             'phase_rx_misplaced': _rx_misplaced(w)}
     return rec, hist, stats
 
 

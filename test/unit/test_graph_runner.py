@@ -69,16 +69,19 @@ def test_phase_rows_are_timed_by_their_stamps():
     w = _window()
     rec, hist, stats = window_to_recording(w, {'participant': 'P01'})
     np.testing.assert_allclose(hist.t, w.phase_t - T0, atol=1e-12)
-    assert stats['phase_before_hand'] == w.phase_t.size    # every row came before its hand
+    assert stats['phase_rx_misplaced'] == w.phase_t.size   # every row came before its hand
     for t in (0.5, 1.0, 1.9):              # the state after the last sample at or before t
         k = int(np.flatnonzero(w.phase_t - T0 <= t)[-1])
         assert hist.at(t)['phase'] == pytest.approx(0.2 * (w.phase_t[k] - T0), abs=1e-12)
 
 
 def test_receive_order_does_not_move_the_rows():
-    early, late = (window_to_recording(_window(lead), {})[1] for lead in (0.002, -0.02))
-    assert early.t == late.t
+    (_, early, s_early), (_, late, s_late), (_, in_order, s_in_order) = (
+        window_to_recording(_window(lead), {}) for lead in (0.002, -0.045, -0.01))
+    assert early.t == late.t == in_order.t
     assert early.phase == late.phase
+    # received after the next hand sample (a lagging node) / just after its own
+    assert s_late['phase_rx_misplaced'] == len(late.t) and s_in_order['phase_rx_misplaced'] == 0
 
 
 def test_each_trajectory_takes_the_phase_of_its_own_observation():
