@@ -52,7 +52,7 @@ def _window(phase_lead_s: float = 0.002, active=None) -> GraphWindow:
     hand_rx = stamps + 0.010
     hand = np.column_stack([0.1 * (stamps - T0), np.zeros_like(stamps), np.ones_like(stamps)])
     t_call = T0 + 0.004
-    ph = stamps[stamps >= t_call]
+    ph = stamps[(stamps >= t_call) & (stamps <= T0 + DURATION)]
     phase_v = np.column_stack([0.2 * (ph - T0), np.full_like(ph, 0.2), ph - T0,
                                np.full_like(ph, 0.01)])
     traj = [(s, s + 0.012, np.arange(3) * 0.1, np.full((3, 2), 1e5 + s - T0))
