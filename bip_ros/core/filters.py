@@ -7,6 +7,7 @@ properties ``phase, phase_velocity, phase_std, phase_velocity_std``.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import fields
 from typing import Union
 
@@ -16,7 +17,8 @@ from .ebip import EnsembleBipFilter, EnsembleConfig
 from .filter import BipFilter, FilterConfig
 from .model import BipModel
 
-__all__ = ['KINDS', 'AnyFilter', 'AnyConfig', 'filter_config', 'make_filter', 'filter_kind']
+__all__ = ['KINDS', 'AnyFilter', 'AnyConfig', 'MAX_UPDATE_INTERVAL_S', 'filter_config',
+           'make_filter', 'filter_kind', 'update_interval', 'start_intervals']
 
 #: the filter kinds, the first is the default (bip_node's ``filter`` choices)
 KINDS: tuple[str, ...] = tuple(node_spec('bip_node')['filter'].choices)
@@ -25,6 +27,12 @@ AnyFilter = Union[BipFilter, EnsembleBipFilter]
 AnyConfig = Union[FilterConfig, EnsembleConfig]
 
 _CONFIGS = {'ekf': FilterConfig, 'ebip': EnsembleConfig}
+
+#: the longest time one filter update may advance the phase: a gap in the hand stream
+#: longer than this (a dropout, a stalled process) counts as this long, so the phase cannot
+#: jump ahead of a partner the tracker lost (bip_node, the closed-loop simulator and the
+#: recognition trials all step the filter through :func:`update_interval`)
+MAX_UPDATE_INTERVAL_S = 0.5
 
 
 def _check_kind(kind: str) -> str:
@@ -64,3 +72,23 @@ def make_filter(model: BipModel, kind: str = 'ekf', config: AnyConfig | None = N
 def filter_kind(filt: AnyFilter) -> str:
     """The kind name of a filter object."""
     return 'ebip' if isinstance(filt, EnsembleBipFilter) else 'ekf'
+
+
+def update_interval(dt: float | None) -> float:
+    """The time one filter update advances: ``dt`` (the hand-stamp difference to the last
+    assimilated sample; ``None`` or negative: 0) capped at :data:`MAX_UPDATE_INTERVAL_S`."""
+    if dt is None:
+        return 0.0
+    return min(max(float(dt), 0.0), MAX_UPDATE_INTERVAL_S)
+
+
+def start_intervals(samples: Iterable[tuple[float, object]], sample_rate_hz: float
+                    ) -> Iterator[tuple[float, object, float]]:
+    """``(stamp, y, dt)`` for the samples an interaction start hands over (its
+    ``Event.samples``): the first advances one sample period, each later one its stamp
+    difference through :func:`update_interval`. How every caller replays a start."""
+    prev = None
+    for stamp, y in samples:
+        dt = 1.0 / sample_rate_hz if prev is None else update_interval(stamp - prev)
+        prev = stamp
+        yield stamp, y, dt

@@ -34,6 +34,7 @@ import numpy as np
 from bip_ros.params import MuscleSet, node_spec
 from bip_ros.core.feasible import ReachableSet
 from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filters import start_intervals, update_interval
 from bip_ros.core.leadlag import LagModel, sample_led, sample_trajectory
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig
 from bip_ros.core.model import BipModel
@@ -216,11 +217,8 @@ class BipPolicy:
             return
         self.filter.reset()
         self.shaper.reset()
-        prev = None
-        for stamp, y in ev.samples:
-            dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
-            self._record(stamp, np.asarray(y, float), min(max(dt, 0.0), 0.5))
-            prev = stamp
+        for stamp, y, dt in start_intervals(ev.samples, self.model.sample_rate_hz):
+            self._record(stamp, np.asarray(y, float), dt)
 
     def _sample(self, t: float, y: np.ndarray) -> None:
         """One 30 Hz hand sample (a NaN row: a tracking dropout) through the interaction."""
@@ -239,8 +237,8 @@ class BipPolicy:
 
     # ------------------------------------------------------------------ the loop
     def _assimilate(self, t: float, y: np.ndarray) -> None:
-        dt = 0.0 if self._last_sample_t is None else max(t - self._last_sample_t, 0.0)
-        self._record(t, y, dt)
+        dt = None if self._last_sample_t is None else t - self._last_sample_t
+        self._record(t, y, update_interval(dt))
 
     def _record(self, t: float, y: np.ndarray, dt: float) -> None:
         if np.all(np.isfinite(y)):

@@ -19,6 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
+from bip_ros.core.filters import start_intervals, update_interval
 from bip_ros.core.interaction import Interaction, InteractionConfig
 from bip_ros.core.recognition import Recogniser, commit_index
 from bip_ros.params import node_spec
@@ -120,14 +121,14 @@ def run_stream(recogniser: Recogniser, t: np.ndarray, hand: np.ndarray, truth: s
             if ev is None or not ev.started:
                 continue
             recogniser.reset()
-            prev = None
-            feed = [(s, np.asarray(v, float)) for s, v in ev.samples]
+            feed = list(start_intervals(((s, np.asarray(v, float)) for s, v in ev.samples),
+                                        rate_hz))
+            prev = feed[-1][0] if feed else None
         else:
-            feed = [(t, y)]
+            feed = [(t, y, 1.0 / rate_hz if prev is None else update_interval(t - prev))]
+            prev = t
             it.observe(t, tuple(float(v) for v in y), recogniser.phase, now=t)
-        for stamp, v in feed:
-            dt = 1.0 / rate_hz if prev is None else min(max(stamp - prev, 0.0), 0.5)
-            prev = stamp
+        for stamp, v, dt in feed:
             if recogniser.assimilate(v, dt) is not None and commit_s is None:
                 commit_s = t                   # decided when the sample arrived
             ts.append(t)

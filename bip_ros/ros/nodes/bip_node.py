@@ -44,6 +44,7 @@ from bip_ros import paths
 from bip_ros.control.loop import Pacer
 from bip_ros.control.validation import RateGuard, StampChecker, ValidationError, check_vector
 from bip_ros.core.feasible import ReachableSet
+from bip_ros.core.filters import start_intervals, update_interval
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig, Reason
 from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.params.nodes.bip_node import SPEC
@@ -285,11 +286,8 @@ class BipNode(LifecycleNode):
         self.filter.reset()
         self.shaper.reset()             # the first trajectory starts from rest
         self.interactions += 1
-        prev = None
-        for stamp, y in ev.samples:
-            dt = (stamp - prev) if prev is not None else 1.0 / self.model.sample_rate_hz
-            self.filter.assimilate(np.asarray(y, float), min(max(dt, 0.0), 0.5))
-            prev = stamp
+        for _, y, dt in start_intervals(ev.samples, self.model.sample_rate_hz):
+            self.filter.assimilate(np.asarray(y, float), dt)
         self._publish_active(True)
         self.get_logger().info(f'interaction {self.interactions} started ({ev.detail}; '
                                f'{len(ev.samples)} earlier samples)')
@@ -345,7 +343,7 @@ class BipNode(LifecycleNode):
         if not (it.active and it.tracking):
             self._apply(it.observe(stamp, y, now=now))
             return
-        self.filter.assimilate(y, min(max(dt if dt is not None else 0.0, 0.0), 0.5))
+        self.filter.assimilate(y, update_interval(dt))
         self._publish_phase()
         self.fresh = True
         self._apply(it.observe(stamp, y, self.filter.phase, now=now))
