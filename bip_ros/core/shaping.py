@@ -52,10 +52,12 @@ class TrajectoryShaper:
     previous trajectory says (a glide to rest after a stall or a stale trajectory, the end of
     an earlier interaction's glide) and the next trajectory starts from the reference
     instead, so it is reachable from where the robot really is (``reanchored`` counts it).
+    ``tolerance_pa`` 0 turns the check off; its default for the graph and the closed-loop
+    simulator is bip_node's ``reference_anchor_tolerance_pa``.
     """
 
     def __init__(self, reach: ReachableSet, rest: np.ndarray, lead_s: float = 0.0,
-                 tolerance_pa: float = 15e3, max_reference_age_s: float = 0.5) -> None:
+                 tolerance_pa: float = 0.0, max_reference_age_s: float = 0.5) -> None:
         self.reach = reach
         self.rest = np.asarray(rest, float)
         self.lead_s = float(lead_s)

@@ -43,7 +43,7 @@ from bip_ros.core.shaping import TrajectoryShaper
 from bip_ros.sim.lag_id import resolve_lag
 
 __all__ = ['DEFAULT_PHASE_ACCEL_NOISE', 'DEFAULT_REPLAN_HZ', 'DEFAULT_ALPHA',
-           'DEFAULT_BETA', 'REPORT_INTERACTION',
+           'DEFAULT_BETA', 'DEFAULT_ANCHOR_TOLERANCE_PA', 'REPORT_INTERACTION',
            'BipPolicyConfig', 'InferenceStep', 'PolicyHistory', 'BipPolicy']
 
 
@@ -66,8 +66,9 @@ trajectories removed the jumps they smooth)."""
 
 DEFAULT_COMPENSATE_LAG: bool = node_spec('smoother')['compensate_lag'].default
 DEFAULT_FEASIBLE: bool = node_spec('bip_node')['feasible_trajectory'].default
-"""Lag compensation and the feasibility projection: the graph's defaults (smoother /
-bip_node parameters), so the report and the graph run the same chain."""
+DEFAULT_ANCHOR_TOLERANCE_PA: float = node_spec('bip_node')['reference_anchor_tolerance_pa'].default
+"""Lag compensation, the feasibility projection and its reference-anchor check: the graph's
+defaults (smoother / bip_node parameters), so the report and the graph run the same chain."""
 
 
 REPORT_INTERACTION = InteractionConfig(
@@ -109,6 +110,9 @@ class BipPolicyConfig:
     feasible: bool = DEFAULT_FEASIBLE  # project each trajectory onto the reachable set from
     #                                   the previous one at its stamp (core.feasible; bip_node's)
     lag: LagModel | None = None       # the lag to lead by; None: the model's (or the plant's)
+    anchor_tolerance_pa: float = DEFAULT_ANCHOR_TOLERANCE_PA  # re-anchor a trajectory on the
+    #                                   commanded reference when the robot is this far from
+    #                                   the previous one (core.shaping; 0: off; bip_node's)
 
     @property
     def replan_every(self) -> int:
@@ -180,8 +184,10 @@ class BipPolicy:
         self._rest = np.asarray(muscles.rest_pa, float)
         self._every = self.config.replan_every
         self.reach = ReachableSet.load(muscles)
-        self.shaper = TrajectoryShaper(self.reach, self._rest)
         self.lag = self.config.lag if self.config.lag is not None else resolve_lag(model, muscles)
+        self.shaper = TrajectoryShaper(self.reach, self._rest,
+                                       lead_s=float(np.median(self.lag.lead_s)),
+                                       tolerance_pa=self.config.anchor_tolerance_pa)
         self.filter = BipFilter(model, self.config.filter)
         self.smoother = AlphaBetaSmoother(self.config.alpha, self.config.beta)
         self.reset()
@@ -295,4 +301,6 @@ class BipPolicy:
             x = self.smoother.x.copy()
         out = np.clip(x, self._lo, self._hi)
         self.smoother.x = np.clip(self.smoother.x, self._lo, self._hi)
+        if self.shaper.tolerance_pa > 0:      # bip_node's /pam/reference subscription
+            self.shaper.observe_reference(t, out)
         return out

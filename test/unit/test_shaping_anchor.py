@@ -15,7 +15,11 @@ def _reach():
 
 
 def _shaper(**kw):
-    return TrajectoryShaper(_reach(), REST, lead_s=0.06, **kw)
+    return TrajectoryShaper(_reach(), REST, lead_s=0.06, **{'tolerance_pa': 15e3, **kw})
+
+
+def test_the_check_is_off_unless_a_tolerance_is_given():
+    assert TrajectoryShaper(_reach(), REST).tolerance_pa == 0.0
 
 
 def _high(shaper, stamp=0.0):
