@@ -48,7 +48,8 @@ from scipy.linalg.lapack import dpotrf, dtrtri
 from bip_ros.params import node_spec
 
 from .model import BipModel
-from .stillness import HeldSamples, PauseWatch, RestRegions, arrive, replay_onset, rest_regions
+from .stillness import (HeldSamples, OnsetTempo, PauseWatch, RestRegions, arrive, replay_onset,
+                        rest_regions, tempo_levels)
 
 
 @dataclass
@@ -75,6 +76,9 @@ class FilterConfig:
     # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a
     # share of itself); None: the paper's constant noise
     velocity_noise_floor: float | None = None
+    # the phase velocity from the partner's own reach (stillness.OnsetTempo): the time from
+    # the motion onset to the prior's mid-reach distance; needs the still-hand rules
+    onset_tempo: bool = True
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -205,6 +209,7 @@ class BipFilter:
         self._q_dt, self._q = None, None
         self._obs_end = None                 # d h(1) / d a (_end_score)
         self._rest = self._rest_regions()
+        self._tempo_levels = tempo_levels(self._rest) if self.config.onset_tempo else None
         self.reset()
 
     def _rest_regions(self) -> RestRegions:
@@ -223,6 +228,7 @@ class BipFilter:
         self.phase_accel_noise = resolve_phase_accel_noise(self.model, config.phase_accel_noise)
         self._q_dt, self._q = None, None
         self._rest = self._rest_regions()
+        self._tempo_levels = tempo_levels(self._rest) if config.onset_tempo else None
 
     # ------------------------------------------------------------------ state
     def reset(self, phase_velocity: float | None = None) -> None:
@@ -257,6 +263,7 @@ class BipFilter:
         # waiting for the partner's hand to move (bip_ros.core.stillness): phase held
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
+        self._tempo: OnsetTempo | None = None       # measuring the partner's tempo
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
         self._pause = (PauseWatch(self._rest)
                        if self._rest.enabled and self.config.pause_hold else None)
@@ -349,6 +356,8 @@ class BipFilter:
         if self.waiting:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
+            self._tempo = OnsetTempo.start(self._tempo_levels, self._rest.test.inv_var,
+                                           self._held, self.time, y)
             self._start_at_onset()
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
@@ -361,6 +370,20 @@ class BipFilter:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, False)
+        if self._tempo is not None:
+            self._observe_tempo(y)
+
+    def _observe_tempo(self, y: np.ndarray) -> None:
+        """The partner's own tempo (:class:`bip_ros.core.stillness.OnsetTempo`), once their
+        hand is where the prior's moves fastest, replaces the phase velocity mean: until
+        then the velocity has only followed a phase that the still prior hand before the
+        reach could not place, so it is the prior's plus whatever the catch-up gave."""
+        v = self._tempo.observe(self.time, y)
+        if self._tempo.done:
+            self._tempo = None
+        if v is not None:
+            self._mu_a[1] = max(v, self._mu_a[1])
+            self._clip()
 
     def _update(self, y: np.ndarray, known_phase: bool) -> None:
         """The EKF update with a checked observation; ``known_phase``: the phase column of

@@ -75,6 +75,7 @@ import numpy as np
 from .model import BipModel
 
 __all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset', 'arrive',
+           'OnsetTempo', 'TempoLevels', 'tempo_levels',
            'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
@@ -376,3 +377,94 @@ def arrive(filt, mu: np.ndarray, y: np.ndarray) -> None:
     v0 = filt.model.phase_velocity_mean
     t_end = rest.end_time(filt._pause.since, float(mu[0]), v0)
     filt._t_end = t_end if t_end > filt.time else rest.end_time(filt.time, float(mu[0]), v0)
+
+
+@dataclass(frozen=True)
+class TempoLevels:
+    """Where the prior's reach is measured for the onset tempo (:class:`OnsetTempo`): the
+    prior mean hand's squared whitened distance from its phase-0 position reaches ``start2``
+    (the still-hand threshold: the motion onset) at phase ``start_phase`` and ``mid2`` (its
+    value where the prior hand moves fastest, the middle of the reach) at ``mid_phase``."""
+
+    start2: float
+    mid2: float
+    start_phase: float
+    mid_phase: float
+
+
+def tempo_levels(rest: RestRegions) -> TempoLevels | None:
+    """The :class:`TempoLevels` of ``rest``'s prior hand; None without rules, or where the
+    prior hand never moves by the still-hand test before its fastest point."""
+    if not rest.enabled or rest.hand is None:
+        return None
+    ph = np.linspace(0.0, 1.0, GRID)
+    d = np.sqrt(((rest.hand - rest.hand[0]) ** 2 * rest.test.inv_var).sum(axis=1))
+    start = math.sqrt(rest.test.threshold)
+    n = GRID if not math.isfinite(rest.rest_phase) else int(round(rest.rest_phase * (GRID - 1))) + 1
+    k_mid = int(np.argmax(np.diff(d[:max(n, 2)]))) + 1   # the reach's fastest step
+    mid = float(d[k_mid])
+    if mid <= start or not np.any(d[:k_mid + 1] >= start):
+        return None
+
+    def phase_at(level: float) -> float:                 # first crossing, interpolated
+        k = int(np.flatnonzero(d >= level)[0])
+        if k == 0:
+            return 0.0
+        return float(ph[k - 1] + (level - d[k - 1]) / (d[k] - d[k - 1]) * (ph[k] - ph[k - 1]))
+
+    return TempoLevels(start * start, mid * mid, phase_at(start), phase_at(mid))
+
+
+class OnsetTempo:
+    """The partner's tempo from their own reach: the time their hand takes from the motion
+    onset (its distance from the first still observation crossing the still-hand threshold)
+    to the distance the prior hand has where it moves fastest, against the phase the prior
+    takes between the same two distances (:class:`TempoLevels`). Distances from the start are
+    compared, so the estimate needs no phase estimate; early in a reach they grow with the
+    cube of time, so a partner's amplitude enters only as its cube root.
+
+    Made at the onset (:meth:`start`, from the last held observation and the onset one); fed
+    every observation after it (:meth:`observe`, one whitened distance each) until it returns
+    the phase velocity, once.
+    """
+
+    def __init__(self, levels: TempoLevels, inv_var: np.ndarray, origin: np.ndarray,
+                 t_start: float, t_prev: float, d2_prev: float) -> None:
+        self.levels, self.inv_var, self.origin = levels, inv_var, origin
+        self.t_start = t_start                 # when the hand crossed the onset distance
+        self._prev = (t_prev, d2_prev)
+        self.done = False                      # the mid-reach distance has been reached
+
+    @classmethod
+    def start(cls, levels: TempoLevels | None, inv_var: np.ndarray, held: HeldSamples,
+              t: float, y: np.ndarray) -> 'OnsetTempo | None':
+        """At the onset observation ``y`` (time ``t``), before ``held`` is replayed."""
+        if levels is None or not held.values:
+            return None
+        origin = held.values[0]
+        d_prev = math.sqrt(_d2(held.values[-1], origin, inv_var))
+        d2 = _d2(y, origin, inv_var)
+        d, t_prev, start = math.sqrt(d2), held.times[-1], math.sqrt(levels.start2)
+        t_cross = t_prev + (start - d_prev) / (d - d_prev) * (t - t_prev) if d > d_prev else t
+        return cls(levels, inv_var, origin, min(max(t_cross, t_prev), t), t, d2)
+
+    def observe(self, t: float, y: np.ndarray) -> float | None:
+        """The phase velocity when the hand reaches the prior's mid-reach distance (at time
+        ``t`` with ``y``; :attr:`done` is then set), else None."""
+        d2 = _d2(y, self.origin, self.inv_var)
+        t_prev, d2_prev = self._prev
+        self._prev = (t, d2)
+        lv = self.levels
+        if d2 < lv.mid2:
+            return None
+        self.done = True
+        d, d_prev, mid = math.sqrt(d2), math.sqrt(d2_prev), math.sqrt(lv.mid2)
+        t_mid = t_prev + (mid - d_prev) / (d - d_prev) * (t - t_prev) if d > d_prev else t
+        if t_mid <= self.t_start:
+            return None
+        return (lv.mid_phase - lv.start_phase) / (t_mid - self.t_start)
+
+
+def _d2(y: np.ndarray, origin: np.ndarray, inv_var: np.ndarray) -> float:
+    d = y - origin
+    return float(d @ (d * inv_var))
