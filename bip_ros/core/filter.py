@@ -115,6 +115,10 @@ def check_false_alarm(a: float) -> None:
 DEFAULT_PHASE_ACCEL_NOISE = 1e-3
 """Phase process noise (1/s^3) of a model trained without tuning (format 1 or raw ``train``)."""
 
+TEMPO_Z = 1.959963984540054
+"""The partner's own tempo (:class:`bip_ros.core.stillness.OnsetTempo`) replaces the phase
+velocity only where it lies above the filter's two-sided 95 % interval of it."""
+
 
 def resolve_phase_accel_noise(model: BipModel, override: float | None = None) -> float:
     """The phase process noise a filter runs: ``override`` when it is >= 0, else the model's."""
@@ -381,8 +385,8 @@ class BipFilter:
         v = self._tempo.observe(self.time, y)
         if self._tempo.done:
             self._tempo = None
-        if v is not None:
-            self._mu_a[1] = max(v, self._mu_a[1])
+        if v is not None and v - self._mu_a[1] > TEMPO_Z * self.phase_velocity_std:
+            self._mu_a[1] = v
             self._clip()
 
     def _update(self, y: np.ndarray, known_phase: bool) -> None:

@@ -395,7 +395,7 @@ class TempoLevels:
 def tempo_levels(rest: RestRegions) -> TempoLevels | None:
     """The :class:`TempoLevels` of ``rest``'s prior hand; None without rules, or where the
     prior hand never moves by the still-hand test before its fastest point."""
-    if not rest.enabled or rest.hand is None:
+    if not rest.enabled or rest.hand is None or not np.all(rest.test.inv_var > 0):
         return None
     ph = np.linspace(0.0, 1.0, GRID)
     d = np.sqrt(((rest.hand - rest.hand[0]) ** 2 * rest.test.inv_var).sum(axis=1))
