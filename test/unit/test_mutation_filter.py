@@ -495,7 +495,8 @@ def test_a_short_wait_is_the_paper_filter(model, demos):
     n_held = 3
     assert (n_held / RATE) * model.phase_velocity_mean < reg.onset_phase
     data = _onset_data(model, demos, n_held)
-    fast, dense = BipFilter(model), DenseEkf(model, _paper())
+    # the partner's own tempo (test_onset_tempo.py) is the one other rule after the onset
+    fast, dense = BipFilter(model, FilterConfig(onset_tempo=False)), DenseEkf(model, _paper())
     for k, yk in enumerate(data):
         dt = 0.0 if k == 0 else 1.0 / RATE
         fast.assimilate(yk, dt)
@@ -550,7 +551,7 @@ def test_a_long_wait_is_replayed_at_the_start_then_restarts_at_the_onset(model, 
     reg = _regions(model)
     v0 = model.phase_velocity_mean
     data = _onset_data(model, demos, n_held)
-    fast = BipFilter(model, FilterConfig(full_covariance=True))
+    fast = BipFilter(model, FilterConfig(full_covariance=True, onset_tempo=False))
     if velocity is not None:                       # a fast start is kept (above the prior's)
         fast.reset(phase_velocity=velocity)
     dense, t_on, _ = _long_wait_reference(model, data, n_held, velocity)
