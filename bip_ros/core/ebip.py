@@ -47,7 +47,8 @@ from bip_ros.params import node_spec
 from .filter import (Rollout, _basis_groups, check_false_alarm, default_stillness_false_alarm,
                      process_noise, resolve_phase_accel_noise, rollout_grid)
 from .model import BipModel
-from .stillness import HeldSamples, PauseWatch, arrive, replay_onset, rest_regions
+from .stillness import (HeldSamples, OnsetTempo, PauseWatch, arrive, replay_onset, rest_regions,
+                        tempo_levels, tempo_step)
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
@@ -76,6 +77,7 @@ class EnsembleConfig:
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
     # where the posterior predicts the reach's end is an arrival, not a pause)
     pause_hold: bool = False
+    onset_tempo: bool = True              # as FilterConfig.onset_tempo (stillness.OnsetTempo)
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -128,6 +130,7 @@ class EnsembleBipFilter:
         self._demo_w = demo_weights
         self._q_dt, self._q_chol = None, None
         self._rest = self._rest_regions()
+        self._tempo_levels = tempo_levels(self._rest) if self.config.onset_tempo else None
         self.reset()
 
     def _rest_regions(self):
@@ -151,6 +154,7 @@ class EnsembleBipFilter:
         self._R_isqrt = 1.0 / np.sqrt(self._R_diag)
         self._q_dt, self._q_chol = None, None
         self._rest = self._rest_regions()
+        self._tempo_levels = tempo_levels(self._rest) if self.config.onset_tempo else None
 
     def reset(self, phase_velocity: float | None = None) -> None:
         """Back to the prior (a new interaction): the same members for the same seed."""
@@ -168,6 +172,7 @@ class EnsembleBipFilter:
         self._A = X
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
+        self._tempo: OnsetTempo | None = None       # measuring the partner's tempo
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
         self._pause = (PauseWatch(self._rest)
                        if self._rest.enabled and self.config.pause_hold else None)
@@ -301,6 +306,8 @@ class EnsembleBipFilter:
         if self.waiting:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
+            self._tempo = OnsetTempo.start(self._tempo_levels, self._rest.test.inv_var,
+                                           self._held, self.time, y)
             self._start_at_onset()
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
@@ -313,6 +320,8 @@ class EnsembleBipFilter:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, False)
+        if self._tempo is not None:
+            tempo_step(self, self._mu, y)        # the partner's own tempo (stillness.OnsetTempo)
 
     def _update(self, y: np.ndarray, at_start: bool) -> None:
         """The ensemble update with a checked observation; ``at_start``: every member's

@@ -49,7 +49,7 @@ from bip_ros.params import node_spec
 
 from .model import BipModel
 from .stillness import (HeldSamples, OnsetTempo, PauseWatch, RestRegions, arrive, replay_onset,
-                        rest_regions, tempo_levels)
+                        rest_regions, tempo_levels, tempo_step)
 
 
 @dataclass
@@ -114,10 +114,6 @@ def check_false_alarm(a: float) -> None:
 
 DEFAULT_PHASE_ACCEL_NOISE = 1e-3
 """Phase process noise (1/s^3) of a model trained without tuning (format 1 or raw ``train``)."""
-
-TEMPO_Z = 1.959963984540054
-"""The partner's own tempo (:class:`bip_ros.core.stillness.OnsetTempo`) replaces the phase
-velocity only where it lies above the filter's two-sided 95 % interval of it."""
 
 
 def resolve_phase_accel_noise(model: BipModel, override: float | None = None) -> float:
@@ -375,19 +371,7 @@ class BipFilter:
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, False)
         if self._tempo is not None:
-            self._observe_tempo(y)
-
-    def _observe_tempo(self, y: np.ndarray) -> None:
-        """The partner's own tempo (:class:`bip_ros.core.stillness.OnsetTempo`), once their
-        hand is where the prior's moves fastest, replaces the phase velocity mean: until
-        then the velocity has only followed a phase that the still prior hand before the
-        reach could not place, so it is the prior's plus whatever the catch-up gave."""
-        v = self._tempo.observe(self.time, y)
-        if self._tempo.done:
-            self._tempo = None
-        if v is not None and v - self._mu_a[1] > TEMPO_Z * self.phase_velocity_std:
-            self._mu_a[1] = v
-            self._clip()
+            tempo_step(self, self._mu_a, y)      # the partner's own tempo (stillness.OnsetTempo)
 
     def _update(self, y: np.ndarray, known_phase: bool) -> None:
         """The EKF update with a checked observation; ``known_phase``: the phase column of

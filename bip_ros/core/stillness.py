@@ -75,7 +75,7 @@ import numpy as np
 from .model import BipModel
 
 __all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset', 'arrive',
-           'OnsetTempo', 'TempoLevels', 'tempo_levels',
+           'OnsetTempo', 'TempoLevels', 'tempo_levels', 'tempo_step', 'TEMPO_Z',
            'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
@@ -463,6 +463,28 @@ class OnsetTempo:
         if t_mid <= self.t_start:
             return None
         return (lv.mid_phase - lv.start_phase) / (t_mid - self.t_start)
+
+
+TEMPO_Z = 1.959963984540054
+"""The partner's own tempo replaces a filter's phase velocity only where it lies above the
+filter's two-sided 95 % interval of it (:func:`tempo_step`)."""
+
+
+def tempo_step(filt, mu: np.ndarray, y: np.ndarray) -> None:
+    """One observation ``y`` for the tempo measurement of either filter (``filt._tempo``, an
+    :class:`OnsetTempo`; ``mu`` its state mean, phase first). Once the hand is where the
+    prior's moves fastest, the partner's tempo replaces the phase velocity mean when it lies
+    above the filter's 95 % interval (:data:`TEMPO_Z` posterior standard deviations): until
+    then the velocity has only followed a phase that the still prior hand before the reach
+    could not place. Only upwards: a partner who reaches less far than the prior takes longer
+    to its mid-reach distance, and a velocity set too low stalls the phase short of the end
+    rest, where nothing restarts it."""
+    v = filt._tempo.observe(filt.time, y)
+    if filt._tempo.done:
+        filt._tempo = None
+    if v is not None and v - mu[1] > TEMPO_Z * filt.phase_velocity_std:
+        mu[1] = v
+        filt._clip()
 
 
 def _d2(y: np.ndarray, origin: np.ndarray, inv_var: np.ndarray) -> float:
