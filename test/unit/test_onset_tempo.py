@@ -5,6 +5,7 @@ velocity, and ``BipFilter`` raises its phase velocity to it."""
 import numpy as np
 import pytest
 
+from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.stillness import (GRID, HeldSamples, OnsetTempo, RestRegions, StillnessTest,
@@ -89,10 +90,11 @@ def model():
     return BipModel.train(_rest_demos(), slice(0, 1), n_basis=12, sample_rate_hz=RATE)
 
 
-def _run(model, duration, onset_tempo, wait=1.0):
+def _run(model, duration, onset_tempo, wait=1.0, which='ekf'):
     """Phase velocities of a filter over a partner's reach of ``duration`` s, and the sample
     at which the tempo was measured (None: never)."""
-    f = BipFilter(model, FilterConfig(onset_tempo=onset_tempo))
+    f = (BipFilter(model, FilterConfig(onset_tempo=onset_tempo)) if which == 'ekf' else
+         EnsembleBipFilter(model, EnsembleConfig(onset_tempo=onset_tempo, ensemble_size=64)))
     vs, at, measuring = [], None, False
     for k in range(int(RATE * (wait + duration))):
         t = k / RATE
@@ -104,23 +106,27 @@ def _run(model, duration, onset_tempo, wait=1.0):
     return np.array(vs), at
 
 
-def test_filter_raises_its_velocity_for_a_fast_partner_and_keeps_it_for_a_slow_one(model):
+@pytest.mark.parametrize('which', ['ekf', 'ebip'])
+def test_filter_raises_its_velocity_for_a_fast_partner_and_keeps_it_for_a_slow_one(model, which):
     v0 = model.phase_velocity_mean
     prior_duration = (REACH[1] - REACH[0]) / v0       # the prior's reach at its mean pace
-    on, at = _run(model, 0.4 * prior_duration, True)
-    off, at_off = _run(model, 0.4 * prior_duration, False)
+    on, at = _run(model, 0.4 * prior_duration, True, which=which)
+    off, at_off = _run(model, 0.4 * prior_duration, False, which=which)
     assert at is not None and at_off is None          # measured once, then dropped
     ideal = v0 / 0.4
     assert on[at] == pytest.approx(ideal, rel=0.25)
-    assert abs(on[at] - ideal) < 0.5 * abs(off[at] - ideal)
-    assert on[-1] > off[-1]
+    if which == 'ekf':        # the EKF lags the fast partner: the tempo replaces its velocity
+        assert abs(on[at] - ideal) < 0.5 * abs(off[at] - ideal)
+        assert on[-1] > off[-1]
+    else:                     # eBIP already follows within the estimate's 95 % interval: kept
+        np.testing.assert_allclose(on, off, rtol=0, atol=1e-12)
     # a slow partner: the estimate is below the filter's velocity, which is kept
-    slow_on, at = _run(model, 2.0 * prior_duration, True)
-    slow_off, _ = _run(model, 2.0 * prior_duration, False)
+    slow_on, at = _run(model, 2.0 * prior_duration, True, which=which)
+    slow_off, _ = _run(model, 2.0 * prior_duration, False, which=which)
     assert at is not None
     np.testing.assert_allclose(slow_on, slow_off, rtol=0, atol=1e-12)
 
 
 def test_onset_tempo_is_on_by_default_and_needs_the_still_hand_rules(model):
-    assert FilterConfig().onset_tempo
+    assert FilterConfig().onset_tempo and EnsembleConfig().onset_tempo
     assert BipFilter(model, FilterConfig(stillness_false_alarm=0.0))._tempo_levels is None
