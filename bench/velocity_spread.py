@@ -5,11 +5,16 @@ claim's statistic), the spread the partners' own speeds would give (velocity pro
 1 / reach duration, scaled to the filter's mean), how much of it the filter follows (slope
 and correlation against 1 / duration, the residual spread) and the filter's posterior std.
 
-    python bench/velocity_spread.py [--full] [--seed 0] [--velocity-noise-floor F] [--per-item]
+    python bench/velocity_spread.py [--full] [--seed 0] [--velocity-noise-floor F]
+                                    [--no-onset-tempo] [--per-item]
 
 --quick protocol by default (2 interactions per speed, like ``bip-ros report --quick``);
 --full is the report's full protocol (16 per speed). --velocity-noise-floor runs the report's
-core closed loop with ``FilterConfig.velocity_noise_floor`` set (relative process noise).
+core closed loop with ``FilterConfig.velocity_noise_floor`` set (relative process noise);
+--no-onset-tempo with ``FilterConfig.onset_tempo`` off (the filter before the partner's own
+tempo, ``stillness.OnsetTempo``). The last line is the chance that the claim's ordering holds
+with this many interactions per speed even for a filter that followed every partner's own
+speed exactly (Gaussian draws with the partner std column): what the protocol can test.
 """
 import argparse
 import dataclasses
@@ -25,13 +30,21 @@ from bip_ros.experiment.run import run_experiment  # noqa: E402
 from bip_ros.experiment.settings import FULL, MOVING, QUICK  # noqa: E402
 
 
-def _with_floor(floor: float) -> None:
-    """Every FilterConfig built from here on defaults to ``velocity_noise_floor=floor``
-    (the report's core loop builds its own config, run.run_bip_core)."""
+def _with_defaults(**defaults) -> None:
+    """Every FilterConfig built from here on has these defaults (the report's core loop
+    builds its own config, run.run_bip_core)."""
     from bip_ros.core import filter as filt
     base = filt.FilterConfig
-    fields = [('velocity_noise_floor', 'float | None', dataclasses.field(default=floor))]
+    fields = [(k, type(v), dataclasses.field(default=v)) for k, v in defaults.items()]
     filt.FilterConfig = dataclasses.make_dataclass('FilterConfig', fields, bases=(base,))
+
+
+def ordering_chance(stds: list[float], n: int, draws: int = 100_000, seed: int = 0) -> float:
+    """Chance that the population stds of ``n`` Gaussian draws per speed, with true stds
+    ``stds`` (slow, normal, fast), come out ordered slow < normal < fast."""
+    rng = np.random.default_rng(seed)
+    s = [rng.standard_normal((draws, n)).std(axis=1) * sd for sd in stds]
+    return float(np.mean((s[0] < s[1]) & (s[1] < s[2])))
 
 
 def spread_rows(exp, a) -> dict:
@@ -62,10 +75,17 @@ def main() -> None:
     ap.add_argument('--full', action='store_true', help="the report's full protocol")
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--velocity-noise-floor', type=float, default=None)
+    ap.add_argument('--no-onset-tempo', action='store_true',
+                    help="FilterConfig.onset_tempo off (the partner's own tempo)")
     ap.add_argument('--per-item', action='store_true', help='one line per interaction')
     args = ap.parse_args()
+    defaults = {}
     if args.velocity_noise_floor is not None:
-        _with_floor(args.velocity_noise_floor)
+        defaults['velocity_noise_floor'] = args.velocity_noise_floor
+    if args.no_onset_tempo:
+        defaults['onset_tempo'] = False
+    if defaults:
+        _with_defaults(**defaults)
     exp = run_experiment(FULL if args.full else QUICK, args.seed, None)
     a = analyse(exp)
     rows = spread_rows(exp, a)
@@ -81,6 +101,10 @@ def main() -> None:
                 print(f'    {who}  1/D {inv:.3f}  v {v:.4f}  posterior std {sd:.4f}')
     c = next(c for c in a.claims if c.key == 'velocity_variance')
     print(f'claim 2 ({c.key}): {c.verdict}; prior velocity {exp.model.phase_velocity_mean:.4f}')
+    n = min(r['n'] for r in rows.values())
+    p = ordering_chance([rows[s]['partner_std'] for s in ('slow', 'normal', 'fast')], n)
+    print(f'chance of slow < normal < fast with {n} per speed for a filter that follows every '
+          f"partner's own speed exactly: {p:.2f}")
 
 
 if __name__ == '__main__':

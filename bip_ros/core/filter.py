@@ -35,6 +35,10 @@ records the predictive log-likelihood of its observation (``last_log_likelihood`
 ``FilterConfig.velocity_noise_floor`` (off) scales that noise by ``(v / v_prior)^2``, at least
 the floor squared: a tempo that wanders by a share of itself, so faster estimates are less
 certain (``bench/velocity_spread.py`` measures what it does to report claim 2).
+``FilterConfig.onset_tempo`` (on) measures the partner's own tempo in the first half of the
+reach (:class:`bip_ros.core.stillness.OnsetTempo`) and raises the phase velocity to it where
+it lies above the filter's 95 % interval: the velocity otherwise stays near the prior's plus
+whatever catching up with the reach gave, for fast partners (report claim 2).
 """
 from __future__ import annotations
 

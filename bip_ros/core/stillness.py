@@ -43,6 +43,14 @@ nothing observed could restart it). The rules below replace the model where it h
   would have ended) is taken for an arrival, when the hand stopped, short of where the
   prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
   pace from the stop (from the time-out if that is already over); no pause after that.
+* **tempo** (:class:`OnsetTempo`): from the onset on, the time the partner's hand takes to
+  get as far from its start as the prior hand is where it moves fastest (mid-reach), against
+  the phase the prior takes between the same two distances, is the partner's own phase
+  velocity; where it lies above the filter's 95 % interval of its velocity it replaces the
+  mean (:func:`tempo_step`), once per interaction. A filter that reaches the moving prior
+  only after the partner is well on the way otherwise keeps a velocity near the prior's, plus
+  whatever the catch-up gave (report claim 2: a fast partner's velocity followed their speed
+  with a slope of 0.05 against the ideal 0.26).
 
 Pause or arrival? A hand that stops short of where the *prior* ends may have arrived: a
 partner faster than the filter (the phase lags the stop) or one whose reach ends elsewhere
