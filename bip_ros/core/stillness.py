@@ -428,8 +428,10 @@ class OnsetTempo:
     onset (its distance from the first still observation crossing the still-hand threshold)
     to the distance the prior hand has where it moves fastest, against the phase the prior
     takes between the same two distances (:class:`TempoLevels`). Distances from the start are
-    compared, so the estimate needs no phase estimate; early in a reach they grow with the
-    cube of time, so a partner's amplitude enters only as its cube root.
+    compared, so the estimate needs no phase estimate. A partner who reaches less far than
+    the prior takes longer to its mid-reach distance (under-estimated), one who reaches
+    further less long (on the report's full protocol the estimate follows ``1 / duration``
+    with a correlation of 0.8-0.86 per speed and a 12 % relative error).
 
     Made at the onset (:meth:`start`, from the last held observation and the onset one); fed
     every observation after it (:meth:`observe`, one whitened distance each) until it returns
