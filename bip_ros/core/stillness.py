@@ -431,7 +431,7 @@ class OnsetTempo:
     compared, so the estimate needs no phase estimate. A partner who reaches less far than
     the prior takes longer to its mid-reach distance (under-estimated), one who reaches
     further less long (on the report's full protocol the estimate follows ``1 / duration``
-    with a correlation of 0.8-0.86 per speed and a 12 % relative error).
+    with a correlation of about 0.8 per speed and a 12-13 % relative error).
 
     Made at the onset (:meth:`start`, from the last held observation and the onset one); fed
     every observation after it (:meth:`observe`, one whitened distance each) until it returns
