@@ -22,6 +22,16 @@ from pathlib import Path
 TARGET = 0.90
 EQUIVALENTS_FILE = Path('docs/MUTATION.md')
 
+ORACLE = ['bip_ros.core.evaluation.*KnownPhaseOracle*',
+          'bip_ros.core.evaluation.x_true_phase_linear__mutmut_*',
+          'bip_ros.core.evaluation.x_oracle_sequence__mutmut_*']
+STILLNESS = ['bip_ros.core.stillness.*RestRegions*', 'bip_ros.core.stillness.*StillnessTest*',
+             'bip_ros.core.stillness.*HeldSamples*',
+             *(f'bip_ros.core.stillness.x_{f}__mutmut_*' for f in (
+                 'rest_regions', 'replay_onset', 'arrive', 'stillness_threshold',
+                 'arrival_threshold', 'observation_scatter', 'final_spread',
+                 'prior_observed_mean'))]
+
 # (module label, meta file under the mutants dir, fnmatch patterns of the mutant names counted).
 MODULES = [
     ('filter (core/filter.py)', 'bip_ros/core/filter.py.meta', ['bip_ros.core.filter.*']),
@@ -34,6 +44,11 @@ MODULES = [
     ('watchdog (control/watchdog.py)', 'bip_ros/control/watchdog.py.meta',
      ['bip_ros.control.watchdog.*']),
     ('bag reader (io/bags/read.py)', 'bip_ros/io/bags/read.py.meta', ['bip_ros.io.bags.read.*']),
+    ('noise tuning (core/tuning.py)', 'bip_ros/core/tuning.py.meta', ['bip_ros.core.tuning.*']),
+    ('known-phase oracle (core/evaluation.py KnownPhaseOracle, true_phase_linear, '
+     'oracle_sequence)', 'bip_ros/core/evaluation.py.meta', ORACLE),
+    ('still-hand rules (core/stillness.py but PauseWatch)', 'bip_ros/core/stillness.py.meta',
+     STILLNESS),
 ]
 
 # mutmut's exit-code meaning (mutmut/stats.py); anything else is "suspicious".

@@ -145,3 +145,12 @@ def test_oracle_sequence_accepts_lists(setup):
     a = oracle_sequence(model, y.tolist(), list(phase))
     b = oracle_sequence(model, y)
     assert a == pytest.approx(b, rel=1e-12)
+
+
+def test_an_observation_of_any_shape_is_read_flat(setup):
+    model, y = setup
+    flat, row = KnownPhaseOracle(model), KnownPhaseOracle(model)
+    for k in range(6):
+        flat.observe(y[k, :2], k / 5)
+        row.observe(y[k, :2][None, :], k / 5)                # (1, D_o): one observation
+    np.testing.assert_array_equal(flat.weights()[0], row.weights()[0])

@@ -255,10 +255,13 @@ def test_train_tuned_scores_are_the_reference_cross_validation(demos):
     assert len(lines) == 7
 
 
-def test_train_tuned_leaves_one_participant_out(demos):
-    parts = ['p', 'q', 'r'] * 3
-    cfg = replace(SMALL, phase_accel_noises=(1e-3,), max_eval_per_fold=12)
+def test_train_tuned_leaves_one_participant_out(demos, capsys):
+    # a fold of exactly max_eval_per_fold demos is scored whole and draws nothing from the
+    # seeded pick of the larger folds after it
+    parts = ['a', 'b', 'a', 'b', 'b', 'c', 'c', 'c', 'c']
+    cfg = replace(SMALL, phase_accel_noises=(1e-3,), max_eval_per_fold=2)
     m = train_tuned(demos, slice(0, 2), participants=parts, tuning=cfg, n_basis=NB)
+    assert capsys.readouterr().err == ''                  # no progress bar unless asked
     assert m.noise_tuning['folds'] == 'leave-one-participant-out (3 participants)'
     folds = ref_folds(demos, slice(0, 2), cfg, participants=parts, n_basis=NB)
     for got in m.noise_tuning['candidates']:
@@ -333,3 +336,32 @@ def test_two_groups_with_a_fixed_scale_search_only_the_phase_noise():
     tried = fixed_q.noise_tuning['candidates']
     assert [c['phase_accel_noise'] for c in tried] == [1e-3] * 8
     assert [c['scales'] for c in tried[:2]] == [{'m': 1.0, 'rad': 30.0}, {'m': 30.0, 'rad': 30.0}]
+
+
+def test_two_demonstrations_are_enough(demos):
+    m = train_tuned(demos[:2], slice(0, 2), tuning=replace(SMALL, phase_accel_noises=(1e-3,)),
+                    n_basis=NB)
+    assert m.noise_tuning['folds'] == '2-fold (seed 3)' and len(m.noise_tuning['candidates']) == 2
+    assert all(np.isfinite(c['ctl']) for c in m.noise_tuning['candidates'])
+
+
+def test_one_group_with_a_fixed_phase_noise_searches_only_the_scale(demos, capsys):
+    m = train_tuned(demos, slice(0, 2), tuning=SMALL, n_basis=NB, phase_accel_noise=5e-3,
+                    progress=True)
+    tried = m.noise_tuning['candidates']
+    assert [(c['scales'], c['phase_accel_noise']) for c in tried] == \
+        [({'observed': 1.0}, 5e-3), ({'observed': 30.0}, 5e-3)]
+    assert m.phase_accel_noise == 5e-3
+    assert 'cross-validating noise' in capsys.readouterr().err
+
+
+def test_two_groups_with_a_fixed_phase_noise_off_the_grid_keep_it(capsys):
+    demos = [np.asarray(d) for d in make_demos(n_demos=4, n_obs=2, n_ctl=1, seed=8,
+                                               base_len=30)[0]]
+    cfg = TuningConfig(noise_scales=(1.0, 30.0), phase_accel_noises=(1e-4, 1e-2),
+                       max_eval_per_fold=1, n_folds=2, seed=1)
+    m = train_tuned(demos, [0, 1], tuning=cfg, n_basis=NB, units=['m', 'rad', 'Pa'],
+                    phase_accel_noise=5e-3, progress=True)
+    assert [c['phase_accel_noise'] for c in m.noise_tuning['candidates']] == [5e-3] * 8
+    assert m.phase_accel_noise == 5e-3
+    assert 'cross-validating noise' in capsys.readouterr().err
