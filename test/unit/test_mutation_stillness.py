@@ -139,6 +139,8 @@ def test_rest_regions_with_the_given_scatter_and_without_rules(model):
     flat = replace(m, noise_var=m.noise_var * 1e12)    # nothing moves, everything is the end
     r = rest_regions(flat, 1e-3)
     assert r.onset_phase == 0.0 and r.rest_phase == math.inf
+    sharp = replace(m, noise_var=m.noise_var * 1e-12)   # away from the end until the last phase
+    assert rest_regions(sharp, 1e-3).rest_phase == 1.0
     r = rest_regions(m, 1e-3, np.array([1e9, 1e9]))    # never leaves its start; arrives
     assert r.onset_phase == 0.0 and 0.0 < r.rest_phase < 1.0
 
@@ -181,6 +183,7 @@ def test_end_time_and_end_velocity():
     assert RestRegions.end_time(2.0, 0.25, 0.5) == 2.0 + 1.5
     assert RestRegions.end_time(2.0, 1.2, 0.5) == 2.0
     assert RestRegions.end_velocity(0.6, 3.0, 5.0) == pytest.approx(0.2)
+    assert RestRegions.end_velocity(0.6, 4.5, 5.0) == pytest.approx(0.8)   # under a second left
     assert RestRegions.end_velocity(0.6, 5.0, 5.0) == 0.0
     assert RestRegions.end_velocity(0.6, 6.0, 5.0) == 0.0
 
