@@ -211,6 +211,8 @@ def test_cross_validate_pools_every_held_out_demo(demos, capsys):
     for c in cs:
         assert (c.ctl, c.loglik) == pytest.approx(ref_cv(folds, groups, c), rel=1e-10)
     assert capsys.readouterr().err == ''
+    tuning.cross_validate(folds, groups, cs[:2])               # no bar by default
+    assert capsys.readouterr().err == ''
     tuning.cross_validate(folds, groups, [Candidate({'observed': 2.0}, 1e-3)], progress=True)
     assert capsys.readouterr().err == ''                      # one candidate: no bar
     tuning.cross_validate(folds, groups, cs, progress=True)
