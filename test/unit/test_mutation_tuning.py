@@ -24,6 +24,21 @@ SMALL = TuningConfig(noise_scales=(1.0, 30.0), phase_accel_noises=(1e-4, 1e-2),
 NB = 6
 
 
+@pytest.fixture(autouse=True)
+def no_tqdm_monitor(monkeypatch):
+    """No tqdm monitor thread: mutmut forks the test process for every mutant, and a fork
+    taken while that thread holds tqdm's lock hangs the progress-bar tests (a timeout, not a
+    verdict)."""
+    import tqdm
+    monkeypatch.setattr(tqdm.tqdm, 'monitor_interval', 0)
+
+
+def assert_bar(err: str) -> None:
+    """The cross-validation progress bar as tqdm draws it on stderr, cleared when done."""
+    assert err.startswith('\rcross-validating noise:   0%|'), err
+    assert '?candidate/s]' in err and '\n' not in err and err.endswith('\r'), err
+
+
 @pytest.fixture(scope='module')
 def demos():
     return [np.asarray(d) for d in make_demos(n_demos=9, n_obs=2, n_ctl=2, seed=3,
@@ -216,8 +231,7 @@ def test_cross_validate_pools_every_held_out_demo(demos, capsys):
     tuning.cross_validate(folds, groups, [Candidate({'observed': 2.0}, 1e-3)], progress=True)
     assert capsys.readouterr().err == ''                      # one candidate: no bar
     tuning.cross_validate(folds, groups, cs, progress=True)
-    err = capsys.readouterr().err
-    assert 'cross-validating noise' in err and 'candidate' in err
+    assert_bar(capsys.readouterr().err)
 
 
 # ---------------------------------------------------------------------------- train_tuned
@@ -354,7 +368,7 @@ def test_one_group_with_a_fixed_phase_noise_searches_only_the_scale(demos, capsy
     assert [(c['scales'], c['phase_accel_noise']) for c in tried] == \
         [({'observed': 1.0}, 5e-3), ({'observed': 30.0}, 5e-3)]
     assert m.phase_accel_noise == 5e-3
-    assert 'cross-validating noise' in capsys.readouterr().err
+    assert_bar(capsys.readouterr().err)
 
 
 def test_two_groups_with_a_fixed_phase_noise_off_the_grid_keep_it(capsys):
@@ -366,4 +380,4 @@ def test_two_groups_with_a_fixed_phase_noise_off_the_grid_keep_it(capsys):
                     phase_accel_noise=5e-3, progress=True)
     assert [c['phase_accel_noise'] for c in m.noise_tuning['candidates']] == [5e-3] * 8
     assert m.phase_accel_noise == 5e-3
-    assert 'cross-validating noise' in capsys.readouterr().err
+    assert_bar(capsys.readouterr().err)
