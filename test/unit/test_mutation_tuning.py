@@ -24,15 +24,6 @@ SMALL = TuningConfig(noise_scales=(1.0, 30.0), phase_accel_noises=(1e-4, 1e-2),
 NB = 6
 
 
-@pytest.fixture(autouse=True)
-def no_tqdm_monitor(monkeypatch):
-    """No tqdm monitor thread: mutmut forks the test process for every mutant, and a fork
-    taken while that thread holds tqdm's lock hangs the progress-bar tests (a timeout, not a
-    verdict)."""
-    import tqdm
-    monkeypatch.setattr(tqdm.tqdm, 'monitor_interval', 0)
-
-
 def assert_bar(err: str) -> None:
     """The cross-validation progress bar as tqdm draws it on stderr, cleared when done."""
     assert err.startswith('\rcross-validating noise:   0%|'), err
