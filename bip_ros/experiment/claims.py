@@ -191,10 +191,11 @@ def claim_velocity_variance(d: ClaimInputs) -> ClaimResult:
     """The phase velocity's spread at the end of moving grows with the speed."""
     if not all(s in d.stats for s in MOVING):
         return _untestable('velocity_variance', 'speeds missing')
-    sd = {s: float(np.std(d.stats[s]['moving']['phase_velocity'])) for s in MOVING}
+    v = {s: np.asarray(d.stats[s]['moving']['phase_velocity'], float) for s in MOVING}
+    sd = {s: float(np.std(v[s])) for s in MOVING}
     ok = sd['slow'] < sd['normal'] < sd['fast']
-    return _result('velocity_variance', {f'std.{s}': sd[s] for s in MOVING},
-                   failed=() if ok else ('spread_unordered',))
+    numbers = {f'std.{s}': sd[s] for s in MOVING} | {f'n.{s}': float(v[s].size) for s in MOVING}
+    return _result('velocity_variance', numbers, failed=() if ok else ('spread_unordered',))
 
 
 def claim_no_movement(d: ClaimInputs) -> ClaimResult:

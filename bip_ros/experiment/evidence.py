@@ -37,10 +37,22 @@ def _phase_speed(c: ClaimResult) -> str:
     return ev
 
 
+#: fewer interactions per speed than this make claim 2's ordering a weak test: three sample
+#: spreads of so few values order by chance (bench/velocity_spread.py prints the chance for
+#: a filter that follows every partner's own speed exactly: 0.29 at 2 per speed, 0.78 at 16)
+FEW_PER_SPEED = 8
+
+
 def _velocity_variance(c: ClaimResult) -> str:
-    return ('spread (std across interactions) of the phase velocity at the end of the moving '
-            'period: ' + ', '.join(f'{s} {fmt(c.numbers[f"std.{s}"])} 1/s' for s in MOVING)
-            + ('; not ordered by speed' if c.failed else '') + '.')
+    ev = ('spread (std across interactions) of the phase velocity at the end of the moving '
+          'period: ' + ', '.join(f'{s} {fmt(c.numbers[f"std.{s}"])} 1/s' for s in MOVING)
+          + ('; not ordered by speed' if c.failed else '') + '.')
+    n = min((c.numbers.get(f'n.{s}', np.inf) for s in MOVING), default=np.inf)
+    if n < FEW_PER_SPEED:
+        ev += (f' Only {int(n)} interactions per speed: a spread of so few values orders the '
+               'three speeds largely by chance, even for a filter that follows every '
+               "partner's own speed exactly; the full protocol's verdict is the test.")
+    return ev
 
 
 def _no_movement(c: ClaimResult) -> str:

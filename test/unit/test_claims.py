@@ -90,6 +90,17 @@ def test_velocity_variance_needs_the_spread_ordered_by_speed(spreads, ok):
     assert r.numbers['std.slow'] < r.numbers['std.fast'] or not ok
 
 
+@pytest.mark.parametrize('n, warned', [(2, True), (16, False)])
+def test_velocity_variance_says_when_too_few_interactions_test_it(n, warned):
+    from bip_ros.experiment.evidence import evidence
+    stats = {s: group({p: 0.5 for p in PERIODS}, {p: v for p in PERIODS}, n=n, spread=sp)
+             for s, v, sp in zip(('slow', 'normal', 'fast'), (0.1, 0.2, 0.3), (0.02, 0.01, 0.03))}
+    r = C.claim_velocity_variance(inputs(stats))
+    verdict(r, 'spread_unordered')              # the verdict is the criterion's, whatever n
+    assert r.numbers['n.fast'] == n
+    assert ('Only 2 interactions per speed' in evidence(r)) is warned
+
+
 # ---------------------------------------------------------------------- 3. no movement
 def _bip(speed, reference=None, kind='bip', **rec):
     return Interaction(kind, f'BIP ({speed})', speed, 'P01', False,
