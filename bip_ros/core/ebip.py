@@ -169,7 +169,7 @@ class EnsembleBipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
-        self._pause = (PauseWatch(self._rest)
+        self._pause = (PauseWatch(self._rest, self.model)
                        if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None
         self._end_still = False
@@ -304,7 +304,7 @@ class EnsembleBipFilter:
             self._start_at_onset()
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
-                                               self._end_score, self._t_end)
+                                               self._end_score, self._t_end, self.phase_std)
             if self._pause.timed_out:
                 arrive(self, self._mu, y)
             elif self._pause.paused:

@@ -258,7 +258,7 @@ class BipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
-        self._pause = (PauseWatch(self._rest)
+        self._pause = (PauseWatch(self._rest, self.model)
                        if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
         self._end_still = False                     # ... and it has not moved since
@@ -352,7 +352,7 @@ class BipFilter:
             self._start_at_onset()
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
-                                               self._end_score, self._t_end)
+                                               self._end_score, self._t_end, self.phase_std)
             if self._pause.timed_out:
                 arrive(self, self._mu_a, y)
             elif self._pause.paused:

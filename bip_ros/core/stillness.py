@@ -67,6 +67,7 @@ bip_node's
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Callable
 
@@ -75,7 +76,8 @@ import numpy as np
 from .model import BipModel
 
 __all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset', 'arrive',
-           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL',
+           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL', 'still_spans',
+           'SPAN_GRID', 'SPAN_SAMPLES',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
 
@@ -113,6 +115,51 @@ def prior_observed_mean(model: BipModel, phases: np.ndarray) -> np.ndarray:
     obs = model.observed_idx
     out = np.stack([model.bases[d].values(phases) @ model.mean_w[sl[d]] for d in obs], axis=1)
     return model.from_scaled(out, obs)
+
+
+SPAN_GRID = 201
+"""Evenly spaced phases of the prior's still-span table (:func:`still_spans`)."""
+
+SPAN_SAMPLES = 64
+"""Hands drawn from the prior for :func:`still_spans` (seeded: the table is deterministic)."""
+
+
+def still_spans(model: BipModel, test: StillnessTest, level: float = ARRIVAL_LEVEL,
+                n_samples: int = SPAN_SAMPLES, seed: int = 0) -> np.ndarray:
+    """How far the phase can advance from each of ``SPAN_GRID`` phases while the prior's own
+    observed hand stays still: the ``1 - level`` quantile, over ``n_samples`` observed hands
+    drawn from the prior weights (the demonstrations' distribution), of the phase advance
+    over which the drawn hand stays within ``test`` of where it was (capped at the phase
+    left).
+
+    It is large where a demonstrator's observed DoFs stand still while the interaction goes
+    on: a turning point of a partially observed movement (the handwritten set observes x of
+    a 2-D stroke; x stands still where the stroke reverses in x and goes on in y). A still
+    hand there is what the prior expects of a partner who is moving, not evidence of a
+    pause (:class:`PauseWatch`). A fully observed reach that never stops has small spans."""
+    ph = np.linspace(0.0, 1.0, SPAN_GRID)
+    sl = model.weight_slices()
+    obs = model.observed_idx
+    idx = model.weight_index(obs)
+    rng = np.random.default_rng(seed)
+    w = rng.multivariate_normal(model.mean_w[idx], model.cov_w[np.ix_(idx, idx)], n_samples,
+                                method='eigh')
+    hands = np.empty((n_samples, SPAN_GRID, obs.size))
+    start = 0
+    for j, d in enumerate(obs):
+        nb = sl[d].stop - sl[d].start
+        hands[:, :, j] = w[:, start:start + nb] @ model.bases[d].values(ph).T
+        start += nb
+    hands = model.from_scaled(hands.reshape(-1, obs.size), obs).reshape(hands.shape)
+    hands *= np.sqrt(test.inv_var)
+    later = np.triu(np.ones((SPAN_GRID, SPAN_GRID), bool), 1)
+    spans = np.empty((n_samples, SPAN_GRID))
+    for s in range(n_samples):
+        h = hands[s]
+        gone = later & (((h[None, :, :] - h[:, None, :]) ** 2).sum(axis=2) > test.threshold)
+        first = np.where(gone.any(axis=1), gone.argmax(axis=1), SPAN_GRID - 1)
+        spans[s] = ph[first] - ph
+    return np.quantile(spans, 1.0 - level, axis=0)
 
 
 def observation_scatter(model: BipModel) -> np.ndarray:
@@ -310,9 +357,11 @@ class PauseWatch:
     solve).
     """
 
-    def __init__(self, rest: RestRegions) -> None:
+    def __init__(self, rest: RestRegions, model: BipModel | None = None) -> None:
         self.rest = rest
         self.arrival = arrival_threshold(rest.test.inv_var.size)
+        self._model = model                     # for the prior's still spans (None: no gate)
+        self._spans: np.ndarray | None = None
         self.paused = False
         self.timed_out = False                  # the last pause outlasted the deadline
         self.arrived = False                    # ... so the partner arrived: no more pauses
@@ -321,7 +370,8 @@ class PauseWatch:
         self.since = 0.0                        # filter time the last pause began
 
     def observe(self, t: float, y: np.ndarray, phase: float,
-                end_score: Callable[[np.ndarray], float], deadline: float = math.inf) -> float:
+                end_score: Callable[[np.ndarray], float], deadline: float = math.inf,
+                phase_std: float = 0.0) -> float:
         """One observation ``y`` at filter time ``t`` with the filter at ``phase`` (before its
         update); ``end_score(y)``: the squared distance of ``y`` from the filter's own
         predicted hand at phase 1, whitened by that prediction's posterior covariance plus
@@ -330,7 +380,9 @@ class PauseWatch:
         :func:`arrival_threshold`, only when the hand is still away from the filter's pace).
         Returns the length (s) of a pause that this observation ends,
         else 0. A pause still going at ``deadline`` (filter time) ends with
-        :attr:`timed_out` set (the filter then takes the partner to have arrived)."""
+        :attr:`timed_out` set (the filter then takes the partner to have arrived).
+        ``phase_std``: the filter's phase standard deviation, the band of phases the still
+        spell may have begun at (:meth:`prior_still`)."""
         rest = self.rest
         self.timed_out = False
         if self._ref is None or rest.test.moved(y, self._ref):
@@ -341,9 +393,49 @@ class PauseWatch:
             self.paused, self.timed_out, self.arrived = False, True, True
         elif not (self.paused or self.arrived) and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
-            if rest.test.moved(y, ahead) and end_score(y) > self.arrival:
+            if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
+                    and end_score(y) > self.arrival):
                 self.paused, self.since = True, t
         return 0.0
+
+    def prior_still(self, phase: float, phase_std: float) -> bool:
+        """Does the prior itself hold the observed hand still over the phase advance since
+        the hand last moved (``phase`` minus the phase then), from some phase within
+        ``BAND_Z`` phase standard deviations of where the still spell began (clipped to the
+        reach)? Then the still hand is what the demonstrations do while the interaction goes
+        on (:func:`still_spans`), not a pause."""
+        if self._model is None:
+            return False
+        if self._spans is None:
+            self._spans = _cached_spans(self._model, self.rest)
+        rest = self.rest
+        lo = max(self._ref_phase - BAND_Z * phase_std, rest.onset_phase)
+        hi = min(self._ref_phase + BAND_Z * phase_std, rest.rest_phase)
+        n = SPAN_GRID - 1
+        i, j = int(math.floor(lo * n)), int(math.ceil(min(hi, 1.0) * n))
+        return phase - self._ref_phase <= float(self._spans[i:max(j, i) + 1].max())
+
+
+BAND_Z = 1.959963984540054
+"""Half-width, in phase standard deviations, of the band :meth:`PauseWatch.prior_still`
+searches: the two-sided ``ARRIVAL_LEVEL`` normal quantile."""
+
+_SPAN_CACHE: dict[int, tuple] = {}
+
+
+def _cached_spans(model: BipModel, rest: RestRegions) -> np.ndarray:
+    """:func:`still_spans` of ``model`` under ``rest``'s test, computed once per model and
+    test (a filter resets for every interaction)."""
+    key = id(model)
+    hit = _SPAN_CACHE.get(key)
+    if hit is not None and hit[0]() is model and hit[1] == rest.test.threshold \
+            and np.array_equal(hit[2], rest.test.inv_var):
+        return hit[3]
+    spans = still_spans(model, rest.test)
+    if len(_SPAN_CACHE) > 16:
+        _SPAN_CACHE.clear()
+    _SPAN_CACHE[key] = (weakref.ref(model), rest.test.threshold, rest.test.inv_var.copy(), spans)
+    return spans
 
 
 def replay_onset(filt, rest: RestRegions, mean_velocity: float) -> tuple[bool, float]:
