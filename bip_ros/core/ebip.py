@@ -74,8 +74,9 @@ class EnsembleConfig:
     jitter: float = 0.0                   # regularising weight noise (x prior std) on demo draws
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
-    # where the posterior predicts the reach's end is an arrival, not a pause)
-    pause_hold: bool = False
+    # where the posterior predicts the reach's end is an arrival, not a pause, and one the
+    # prior's own observed hand makes while the interaction goes on is no pause either)
+    pause_hold: bool = True
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -298,6 +299,7 @@ class EnsembleBipFilter:
             raise ValueError(f'expected {self._z_off.shape[0]} observed values, got {y.shape[0]}')
         if not np.isfinite(y).all():
             raise ValueError('observation contains NaN or inf')
+        arrived = False
         if self.waiting:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
@@ -305,14 +307,15 @@ class EnsembleBipFilter:
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
                                                self._end_score, self._t_end, self.phase_std)
-            if self._pause.timed_out:
+            if self._pause.timed_out:        # at rest_phase: this hand must not pull it back
                 arrive(self, self._mu, y)
+                arrived = True
             elif self._pause.paused:
                 return                       # stopped in the reach: nothing to learn
         if self._mu[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
-        self._update(y, False)
+        self._update(y, arrived)
 
     def _update(self, y: np.ndarray, at_start: bool) -> None:
         """The ensemble update with a checked observation; ``at_start``: every member's

@@ -69,8 +69,9 @@ class FilterConfig:
     # one (bip_ros.core.stillness); 0: no onset hold and no end-rest floor
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
     # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
-    # where the posterior predicts the reach's end is an arrival, not a pause)
-    pause_hold: bool = False
+    # where the posterior predicts the reach's end is an arrival, not a pause, and one the
+    # prior's own observed hand makes while the interaction goes on is no pause either)
+    pause_hold: bool = True
     # relative phase-velocity process noise: the acceleration noise scales with
     # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a
     # share of itself); None: the paper's constant noise
@@ -346,6 +347,7 @@ class BipFilter:
         total = float(y.sum())                      # NaN/inf propagate into the sum
         if not math.isfinite(total) and not np.isfinite(y).all():
             raise ValueError('observation contains NaN or inf')
+        arrived = False
         if self.waiting:
             if not self._held.moved(self.time, y):
                 return                       # kept for the onset (stillness.HeldSamples)
@@ -353,14 +355,15 @@ class BipFilter:
         elif self._pause is not None:
             self._t_end += self._pause.observe(self.time, y, float(self._mu_a[0]),
                                                self._end_score, self._t_end, self.phase_std)
-            if self._pause.timed_out:
+            if self._pause.timed_out:        # at rest_phase: this hand must not pull it back
                 arrive(self, self._mu_a, y)
+                arrived = True
             elif self._pause.paused:
                 return                       # stopped in the reach: nothing to learn
         if self._mu_a[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
-        self._update(y, False)
+        self._update(y, arrived)
 
     def _update(self, y: np.ndarray, known_phase: bool) -> None:
         """The EKF update with a checked observation; ``known_phase``: the phase column of

@@ -8,7 +8,8 @@ import pytest
 from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
-from bip_ros.core.stillness import GRID, PauseWatch, RestRegions, StillnessTest, rest_regions
+from bip_ros.core.stillness import (GRID, SPAN_GRID, PauseWatch, RestRegions, StillnessTest,
+                                    rest_regions, still_spans)
 from bip_ros.core.synthetic import make_demos
 
 RATE = 30.0
@@ -129,10 +130,8 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
-def test_pause_hold_is_off_by_default_and_on_when_asked(model):
-    # Off: with it on, the handwritten set (one observed DoF of a 2-D stroke, where a still x
-    # is no pause of the partner) is worse at 50 / 75 % (0.170 / 0.112 against 0.160 / 0.080).
-    assert not FilterConfig().pause_hold and not EnsembleConfig().pause_hold
+def test_pause_hold_is_on_by_default_and_off_when_asked(model):
+    assert FilterConfig().pause_hold and EnsembleConfig().pause_hold
     for on in (False, True):
         for filt in (BipFilter(model, FilterConfig(initial_phase=0.3, pause_hold=on)),
                      EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16,
@@ -188,10 +187,67 @@ def test_pause_outlasting_the_deadline_is_an_arrival(model):
     while filt.time < 1.0:
         filt.assimilate(y, 1.0 / RATE)
     assert not filt.paused and filt._end_still
-    assert filt.phase >= reg.rest_phase
+    assert filt.phase >= reg.rest_phase     # the arrival's own sample does not pull it back
     v0 = model.phase_velocity_mean
     # the end rest from rest_phase on at the mean pace from the stop, or from now if over
     t_end = filt._pause.since + (1.0 - reg.rest_phase) / v0
     assert t_end > filt.time
     assert filt._t_end == pytest.approx(t_end, rel=1e-12)
     assert filt.phase_velocity >= (1.0 - filt.phase) / (filt._t_end - filt.time) * (1 - 1e-9)
+
+
+# ---------------------------------------------------------------- partial observation
+@pytest.fixture(scope='module')
+def stroke():
+    """A stroke observed in x only (like the handwritten set): x = a sin(2 pi phase) turns at
+    phases 0.25 and 0.75 while the controlled y goes on."""
+    rng = np.random.default_rng(11)
+    demos = []
+    for _ in range(30):
+        T = int(rng.uniform(75, 105))
+        ph = np.linspace(0.0, 1.0, T)
+        x = rng.normal(1.0, 0.1) * np.sin(2 * np.pi * ph) + 0.03 * rng.standard_normal(T)
+        demos.append(np.stack([x, ph + 0.01 * rng.standard_normal(T)], axis=1))
+    return BipModel.train(demos, slice(0, 1), n_basis=10, sample_rate_hz=RATE)
+
+
+def _still_watch(model, rest, y, phases, phase_std, gate):
+    w = PauseWatch(rest, model if gate else None)
+    paused = []
+    for k, phase in enumerate(phases):
+        w.observe(k / RATE, y, phase, _far_end, phase_std=phase_std)
+        paused.append(w.paused)
+    return any(paused)
+
+
+def test_the_prior_holds_a_partial_observation_still_at_its_turning_points(stroke):
+    rest = rest_regions(stroke, 1e-3)
+    spans = still_spans(stroke, rest.test)
+    n = SPAN_GRID - 1
+    turning = spans[int(0.15 * n):int(0.25 * n) + 1].max()
+    moving = spans[int(0.45 * n):int(0.55 * n) + 1].max()
+    assert turning > 3.0 * moving
+    assert np.array_equal(spans, still_spans(stroke, rest.test))       # seeded
+    # x still at its turning point while the filter's phase runs on from before it: a pause
+    # to the bare rule, no pause once the prior's own still spans are consulted
+    # (the filter lagging by 0.13, three of its phase stds)
+    y = _hand(stroke, 0.25)
+    phases = np.linspace(0.12, 0.24, 13)
+    assert _still_watch(stroke, rest, y, phases, 0.04, gate=False)
+    assert not _still_watch(stroke, rest, y, phases, 0.04, gate=True)
+    # x still where the prior's x moves fast (phase 0.45): a pause either way
+    y = _hand(stroke, 0.45)
+    phases = np.linspace(0.45, 0.57, 13)
+    assert _still_watch(stroke, rest, y, phases, 0.04, gate=False)
+    assert _still_watch(stroke, rest, y, phases, 0.04, gate=True)
+
+
+def test_both_filters_follow_a_partial_observation_through_its_turning_point(stroke):
+    """The prior mean stroke at the prior's pace, filtered with the rule on: never paused."""
+    v0 = stroke.phase_velocity_mean
+    for filt in (BipFilter(stroke), EnsembleBipFilter(stroke, EnsembleConfig(ensemble_size=64))):
+        assert filt._pause is not None
+        n = int(1.0 / v0 * RATE)
+        for k in range(n):
+            filt.assimilate(_hand(stroke, k / (n - 1)), 0.0 if k == 0 else 1.0 / RATE)
+            assert not filt.paused
