@@ -30,9 +30,13 @@ nothing observed could restart it). The rules below replace the model where it h
 * **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
   partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
   hand, from the phase the filter had then to the phase it has now, has moved away from it
-  by more than ``threshold``, and the hand is not where the filter expects the reach to end
-  (:func:`arrival_threshold`): the partner is not where the filter's pace puts them but
-  where they were, so they have stopped. The filter
+  by more than ``threshold``, the hand is not where the filter expects the reach to end
+  (:func:`arrival_threshold`), and the prior's own observed hand is not still over that
+  phase advance anywhere the filter's phase may have been when the hand stopped
+  (:func:`still_spans`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
+  observed movement stands still at its turning points while the interaction goes on): the
+  partner is not where the filter's pace puts them but where they were, so they have
+  stopped. The filter
   then holds the phase and reports a phase velocity of 0 (an explicit stopped mode: the
   constant-velocity model would instead carry the phase on, the weights absorbing the
   mismatch, and the end-rest floor would mistake the pause for the arrival), skips the still
