@@ -170,7 +170,7 @@ class EnsembleBipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
-        self._pause = (PauseWatch(self._rest, self.model)
+        self._pause = (PauseWatch(self._rest)
                        if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None
         self._end_still = False
@@ -310,8 +310,9 @@ class EnsembleBipFilter:
             if self._pause.timed_out:        # at rest_phase: this hand must not pull it back
                 arrive(self, self._mu, y)
                 arrived = True
-            elif self._pause.paused:
-                return                       # stopped in the reach: nothing to learn
+            elif self._pause.paused:         # stopped in the reach: nothing to learn
+                self._mu[0] = min(self._mu[0], self._pause.stop_phase)
+                return
         if self._mu[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref

@@ -259,7 +259,7 @@ class BipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
-        self._pause = (PauseWatch(self._rest, self.model)
+        self._pause = (PauseWatch(self._rest)
                        if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
         self._end_still = False                     # ... and it has not moved since
@@ -358,8 +358,9 @@ class BipFilter:
             if self._pause.timed_out:        # at rest_phase: this hand must not pull it back
                 arrive(self, self._mu_a, y)
                 arrived = True
-            elif self._pause.paused:
-                return                       # stopped in the reach: nothing to learn
+            elif self._pause.paused:         # stopped in the reach: nothing to learn
+                self._mu_a[0] = min(self._mu_a[0], self._pause.stop_phase)
+                return
         if self._mu_a[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref

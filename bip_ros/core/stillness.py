@@ -31,9 +31,9 @@ nothing observed could restart it). The rules below replace the model where it h
   partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
   hand, from the phase the filter had then to the phase it has now, has moved away from it
   by more than ``threshold``, the hand is not where the filter expects the reach to end
-  (:func:`arrival_threshold`), and the prior's own observed hand is not still over that
-  phase advance anywhere the filter's phase may have been when the hand stopped
-  (:func:`still_spans`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
+  (:func:`arrival_threshold`), and the prior's own observed hand does not turn (every
+  observed DoF) between the phases the filter has had since, widened by its phase std
+  (:func:`turning_points`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
   observed movement stands still at its turning points while the interaction goes on): the
   partner is not where the filter's pace puts them but where they were, so they have
   stopped. The filter
@@ -71,7 +71,6 @@ bip_node's
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from typing import Callable
 
@@ -80,8 +79,7 @@ import numpy as np
 from .model import BipModel
 
 __all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset', 'arrive',
-           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL', 'still_spans',
-           'SPAN_GRID', 'SPAN_SAMPLES',
+           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL', 'turning_points',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
 
@@ -121,49 +119,20 @@ def prior_observed_mean(model: BipModel, phases: np.ndarray) -> np.ndarray:
     return model.from_scaled(out, obs)
 
 
-SPAN_GRID = 201
-"""Evenly spaced phases of the prior's still-span table (:func:`still_spans`)."""
+def turning_points(hand: np.ndarray) -> np.ndarray:
+    """Where each observed DoF of a tabulated prior hand (``(GRID, D_o)``) stands still:
+    ``(GRID, D_o)``, True at the grid phases where the DoF's slope changes sign (or is 0).
 
-SPAN_SAMPLES = 64
-"""Hands drawn from the prior for :func:`still_spans` (seeded: the table is deterministic)."""
-
-
-def still_spans(model: BipModel, test: StillnessTest, level: float = ARRIVAL_LEVEL,
-                n_samples: int = SPAN_SAMPLES, seed: int = 0) -> np.ndarray:
-    """How far the phase can advance from each of ``SPAN_GRID`` phases while the prior's own
-    observed hand stays still: the ``1 - level`` quantile, over ``n_samples`` observed hands
-    drawn from the prior weights (the demonstrations' distribution), of the phase advance
-    over which the drawn hand stays within ``test`` of where it was (capped at the phase
-    left).
-
-    It is large where a demonstrator's observed DoFs stand still while the interaction goes
-    on: a turning point of a partially observed movement (the handwritten set observes x of
-    a 2-D stroke; x stands still where the stroke reverses in x and goes on in y). A still
-    hand there is what the prior expects of a partner who is moving, not evidence of a
-    pause (:class:`PauseWatch`). A fully observed reach that never stops has small spans."""
-    ph = np.linspace(0.0, 1.0, SPAN_GRID)
-    sl = model.weight_slices()
-    obs = model.observed_idx
-    idx = model.weight_index(obs)
-    rng = np.random.default_rng(seed)
-    w = rng.multivariate_normal(model.mean_w[idx], model.cov_w[np.ix_(idx, idx)], n_samples,
-                                method='eigh')
-    hands = np.empty((n_samples, SPAN_GRID, obs.size))
-    start = 0
-    for j, d in enumerate(obs):
-        nb = sl[d].stop - sl[d].start
-        hands[:, :, j] = w[:, start:start + nb] @ model.bases[d].values(ph).T
-        start += nb
-    hands = model.from_scaled(hands.reshape(-1, obs.size), obs).reshape(hands.shape)
-    hands *= np.sqrt(test.inv_var)
-    later = np.triu(np.ones((SPAN_GRID, SPAN_GRID), bool), 1)
-    spans = np.empty((n_samples, SPAN_GRID))
-    for s in range(n_samples):
-        h = hands[s]
-        gone = later & (((h[None, :, :] - h[:, None, :]) ** 2).sum(axis=2) > test.threshold)
-        first = np.where(gone.any(axis=1), gone.argmax(axis=1), SPAN_GRID - 1)
-        spans[s] = ph[first] - ph
-    return np.quantile(spans, 1.0 - level, axis=0)
+    A DoF that turns stands still there while the interaction goes on: a partner at the
+    turning point of a partially observed movement (the handwritten set observes x of a 2-D
+    stroke, x turns where the stroke reverses in x and goes on in y) holds the observed hand
+    still without having stopped (:class:`PauseWatch`). A straight reach has no turning
+    point between its rests."""
+    d = np.diff(np.asarray(hand, float), axis=0)
+    sign = np.sign(d)
+    turn = np.zeros(hand.shape, bool)
+    turn[1:-1] = (sign[1:] != sign[:-1]) | (sign[1:] == 0)
+    return turn
 
 
 def observation_scatter(model: BipModel) -> np.ndarray:
@@ -361,16 +330,20 @@ class PauseWatch:
     solve).
     """
 
-    def __init__(self, rest: RestRegions, model: BipModel | None = None) -> None:
+    def __init__(self, rest: RestRegions) -> None:
         self.rest = rest
         self.arrival = arrival_threshold(rest.test.inv_var.size)
-        self._model = model                     # for the prior's still spans (None: no gate)
-        self._spans: np.ndarray | None = None
+        # the prior hand's turning points, cumulative per DoF (None: no table, no gate)
+        self._turns = (None if rest.hand is None
+                       else np.cumsum(turning_points(rest.hand), axis=0))
         self.paused = False
         self.timed_out = False                  # the last pause outlasted the deadline
         self.arrived = False                    # ... so the partner arrived: no more pauses
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
+        self._short = False                     # ... and the hand stopped short of the end
+        self._shown: tuple[float, float] | None = None  # (time, phase) the stop first showed
+        self.stop_phase = 0.0                   # the phase a pause holds (PauseWatch.observe)
         self.since = 0.0                        # filter time the last pause began
 
     def observe(self, t: float, y: np.ndarray, phase: float,
@@ -386,60 +359,52 @@ class PauseWatch:
         else 0. A pause still going at ``deadline`` (filter time) ends with
         :attr:`timed_out` set (the filter then takes the partner to have arrived).
         ``phase_std``: the filter's phase standard deviation, the band of phases the still
-        spell may have begun at (:meth:`prior_still`)."""
+        spell may have begun at (:meth:`prior_still`). While :attr:`paused`, the filter
+        holds its phase at most at :attr:`stop_phase` (where it was when the stop showed)."""
         rest = self.rest
         self.timed_out = False
         if self._ref is None or rest.test.moved(y, self._ref):
             ended = t - self.since if self.paused else 0.0
             self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
+            self._short, self._shown = False, None
             return ended
         if self.paused and t >= deadline:
             self.paused, self.timed_out, self.arrived = False, True, True
         elif not (self.paused or self.arrived) and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
-            if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
-                    and end_score(y) > self.arrival):
-                self.paused, self.since = True, t
+            if rest.test.moved(y, ahead):
+                # judged once, when the stop first shows (later the weights absorb the still
+                # hand, and the predicted end with them); a pause found later, once the
+                # prior no longer explains the still hand, began then, at the phase then
+                if self._shown is None:
+                    self._shown = (t, phase)
+                self._short = self._short or end_score(y) > self.arrival
+                if self._short and not self.prior_still(phase, phase_std):
+                    self.paused, (self.since, self.stop_phase) = True, self._shown
         return 0.0
 
     def prior_still(self, phase: float, phase_std: float) -> bool:
-        """Does the prior itself hold the observed hand still over the phase advance since
-        the hand last moved (``phase`` minus the phase then), from some phase within
-        ``BAND_Z`` phase standard deviations of where the still spell began (clipped to the
-        reach)? Then the still hand is what the demonstrations do while the interaction goes
-        on (:func:`still_spans`), not a pause."""
-        if self._model is None:
+        """Does the prior itself hold the observed hand still where the partner may be? True
+        when every observed DoF of the prior mean hand turns (:func:`turning_points`)
+        between the phase at which the hand last moved and ``phase``, widened by ``BAND_Z``
+        phase standard deviations each way and clipped to the reach ``[onset_phase,
+        rest_phase]`` (beyond it the onset and end rules, and the end-score test, decide).
+        Then the still hand is what a partner does who goes on, not a pause."""
+        if self._turns is None:
             return False
-        if self._spans is None:
-            self._spans = _cached_spans(self._model, self.rest)
-        rest = self.rest
-        lo = max(self._ref_phase - BAND_Z * phase_std, rest.onset_phase)
-        hi = min(self._ref_phase + BAND_Z * phase_std, rest.rest_phase)
-        n = SPAN_GRID - 1
-        i, j = int(math.floor(lo * n)), int(math.ceil(min(hi, 1.0) * n))
-        return phase - self._ref_phase <= float(self._spans[i:max(j, i) + 1].max())
+        rest, n = self.rest, GRID - 1
+        lo = max(min(self._ref_phase, phase) - BAND_Z * phase_std, rest.onset_phase)
+        hi = min(max(self._ref_phase, phase) + BAND_Z * phase_std, rest.rest_phase, 1.0)
+        if hi < lo:
+            return False
+        i, j = int(math.floor(lo * n)), int(math.ceil(hi * n))
+        before = self._turns[i - 1] if i > 0 else 0
+        return bool(np.all(self._turns[j] - before > 0))
 
 
 BAND_Z = 1.959963984540054
 """Half-width, in phase standard deviations, of the band :meth:`PauseWatch.prior_still`
 searches: the two-sided ``ARRIVAL_LEVEL`` normal quantile."""
-
-_SPAN_CACHE: dict[int, tuple] = {}
-
-
-def _cached_spans(model: BipModel, rest: RestRegions) -> np.ndarray:
-    """:func:`still_spans` of ``model`` under ``rest``'s test, computed once per model and
-    test (a filter resets for every interaction)."""
-    key = id(model)
-    hit = _SPAN_CACHE.get(key)
-    if hit is not None and hit[0]() is model and hit[1] == rest.test.threshold \
-            and np.array_equal(hit[2], rest.test.inv_var):
-        return hit[3]
-    spans = still_spans(model, rest.test)
-    if len(_SPAN_CACHE) > 16:
-        _SPAN_CACHE.clear()
-    _SPAN_CACHE[key] = (weakref.ref(model), rest.test.threshold, rest.test.inv_var.copy(), spans)
-    return spans
 
 
 def replay_onset(filt, rest: RestRegions, mean_velocity: float) -> tuple[bool, float]:

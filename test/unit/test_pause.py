@@ -8,8 +8,8 @@ import pytest
 from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
-from bip_ros.core.stillness import (GRID, SPAN_GRID, PauseWatch, RestRegions, StillnessTest,
-                                    rest_regions, still_spans)
+from bip_ros.core.stillness import (GRID, PauseWatch, RestRegions, StillnessTest, rest_regions,
+                                    turning_points)
 from bip_ros.core.synthetic import make_demos
 
 RATE = 30.0
@@ -211,8 +211,12 @@ def stroke():
     return BipModel.train(demos, slice(0, 1), n_basis=10, sample_rate_hz=RATE)
 
 
-def _still_watch(model, rest, y, phases, phase_std, gate):
-    w = PauseWatch(rest, model if gate else None)
+def _still_watch(rest, y, phases, phase_std, gate):
+    """Whether a hand held at ``y`` while the filter's phase runs through ``phases`` is taken
+    for a pause (``gate`` False: without the prior's turning points)."""
+    w = PauseWatch(rest)
+    if not gate:
+        w._turns = None
     paused = []
     for k, phase in enumerate(phases):
         w.observe(k / RATE, y, phase, _far_end, phase_std=phase_std)
@@ -222,24 +226,29 @@ def _still_watch(model, rest, y, phases, phase_std, gate):
 
 def test_the_prior_holds_a_partial_observation_still_at_its_turning_points(stroke):
     rest = rest_regions(stroke, 1e-3)
-    spans = still_spans(stroke, rest.test)
-    n = SPAN_GRID - 1
-    turning = spans[int(0.15 * n):int(0.25 * n) + 1].max()
-    moving = spans[int(0.45 * n):int(0.55 * n) + 1].max()
-    assert turning > 3.0 * moving
-    assert np.array_equal(spans, still_spans(stroke, rest.test))       # seeded
-    # x still at its turning point while the filter's phase runs on from before it: a pause
-    # to the bare rule, no pause once the prior's own still spans are consulted
-    # (the filter lagging by 0.13, three of its phase stds)
+    turns = np.linspace(0.0, 1.0, GRID)[turning_points(rest.hand)[:, 0]]
+    assert turns.size == 2 and np.allclose(turns, [0.25, 0.75], atol=0.03)
+    # x still at its turning point while the filter's phase runs on from before it (lagging
+    # by up to 0.1, 2.5 of its phase stds): a pause to the bare rule, none once the
+    # prior's turning points are consulted
     y = _hand(stroke, 0.25)
-    phases = np.linspace(0.12, 0.24, 13)
-    assert _still_watch(stroke, rest, y, phases, 0.04, gate=False)
-    assert not _still_watch(stroke, rest, y, phases, 0.04, gate=True)
+    phases = np.linspace(0.15, 0.24, 10)
+    assert _still_watch(rest, y, phases, 0.04, gate=False)
+    assert not _still_watch(rest, y, phases, 0.04, gate=True)
+    # the same lag with a phase std too small to reach the turning point: a pause
+    assert _still_watch(rest, y, phases, 0.001, gate=True)
     # x still where the prior's x moves fast (phase 0.45): a pause either way
     y = _hand(stroke, 0.45)
     phases = np.linspace(0.45, 0.57, 13)
-    assert _still_watch(stroke, rest, y, phases, 0.04, gate=False)
-    assert _still_watch(stroke, rest, y, phases, 0.04, gate=True)
+    assert _still_watch(rest, y, phases, 0.04, gate=False)
+    assert _still_watch(rest, y, phases, 0.04, gate=True)
+
+
+def test_a_straight_reach_has_no_turning_point_between_its_rests(model):
+    rest = rest_regions(model, 1e-3)
+    ph = np.linspace(0.0, 1.0, GRID)
+    reach = (ph >= rest.onset_phase) & (ph <= rest.rest_phase)
+    assert not turning_points(rest.hand)[reach].all(axis=1).any()
 
 
 def test_both_filters_follow_a_partial_observation_through_its_turning_point(stroke):
