@@ -358,9 +358,8 @@ class BipFilter:
             if self._pause.timed_out:        # at rest_phase: this hand must not pull it back
                 arrive(self, self._mu_a, y)
                 arrived = True
-            elif self._pause.paused:         # stopped in the reach: nothing to learn
-                self._mu_a[0] = min(self._mu_a[0], self._pause.stop_phase)
-                return
+            elif self._pause.paused:
+                return                       # stopped in the reach: nothing to learn
         if self._mu_a[0] >= self._rest.rest_phase:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref

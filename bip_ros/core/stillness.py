@@ -341,9 +341,6 @@ class PauseWatch:
         self.arrived = False                    # ... so the partner arrived: no more pauses
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
-        self._short = False                     # ... and the hand stopped short of the end
-        self._shown: tuple[float, float] | None = None  # (time, phase) the stop first showed
-        self.stop_phase = 0.0                   # the phase a pause holds (PauseWatch.observe)
         self.since = 0.0                        # filter time the last pause began
 
     def observe(self, t: float, y: np.ndarray, phase: float,
@@ -359,28 +356,20 @@ class PauseWatch:
         else 0. A pause still going at ``deadline`` (filter time) ends with
         :attr:`timed_out` set (the filter then takes the partner to have arrived).
         ``phase_std``: the filter's phase standard deviation, the band of phases the still
-        spell may have begun at (:meth:`prior_still`). While :attr:`paused`, the filter
-        holds its phase at most at :attr:`stop_phase` (where it was when the stop showed)."""
+        spell may have begun at (:meth:`prior_still`)."""
         rest = self.rest
         self.timed_out = False
         if self._ref is None or rest.test.moved(y, self._ref):
             ended = t - self.since if self.paused else 0.0
             self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
-            self._short, self._shown = False, None
             return ended
         if self.paused and t >= deadline:
             self.paused, self.timed_out, self.arrived = False, True, True
         elif not (self.paused or self.arrived) and phase < rest.rest_phase:
             ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
-            if rest.test.moved(y, ahead):
-                # judged once, when the stop first shows (later the weights absorb the still
-                # hand, and the predicted end with them); a pause found later, once the
-                # prior no longer explains the still hand, began then, at the phase then
-                if self._shown is None:
-                    self._shown = (t, phase)
-                self._short = self._short or end_score(y) > self.arrival
-                if self._short and not self.prior_still(phase, phase_std):
-                    self.paused, (self.since, self.stop_phase) = True, self._shown
+            if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
+                    and end_score(y) > self.arrival):
+                self.paused, self.since = True, t
         return 0.0
 
     def prior_still(self, phase: float, phase_std: float) -> bool:
