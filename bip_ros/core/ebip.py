@@ -316,6 +316,8 @@ class EnsembleBipFilter:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, arrived)
+        if self._pause is not None:
+            self._pause.updated(self.phase)
 
     def _update(self, y: np.ndarray, at_start: bool) -> None:
         """The ensemble update with a checked observation; ``at_start``: every member's

@@ -364,6 +364,8 @@ class BipFilter:
             self._end_still = self._rest.still_since(y, self._end_ref)
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, arrived)
+        if self._pause is not None:
+            self._pause.updated(self.phase)
 
     def _update(self, y: np.ndarray, known_phase: bool) -> None:
         """The EKF update with a checked observation; ``known_phase``: the phase column of

@@ -341,6 +341,8 @@ class PauseWatch:
         self.arrived = False                    # ... so the partner arrived: no more pauses
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
+        self._jump = 0.0                        # phase moved by the filter's updates since
+        self._before: float | None = None       # the phase given to the last observe
         self.since = 0.0                        # filter time the last pause began
 
     def observe(self, t: float, y: np.ndarray, phase: float,
@@ -359,18 +361,30 @@ class PauseWatch:
         spell may have begun at (:meth:`prior_still`)."""
         rest = self.rest
         self.timed_out = False
+        self._before = phase
         if self._ref is None or rest.test.moved(y, self._ref):
             ended = t - self.since if self.paused else 0.0
             self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
+            self._jump = 0.0
             return ended
         if self.paused and t >= deadline:
             self.paused, self.timed_out, self.arrived = False, True, True
-        elif not (self.paused or self.arrived) and phase < rest.rest_phase:
-            ahead = self._ref + (rest.prior_hand(phase) - rest.prior_hand(self._ref_phase))
+        elif not (self.paused or self.arrived) and rest.onset_phase <= phase < rest.rest_phase:
+            # at the filter's pace: its prediction since, not its updates' corrections of
+            # where the partner is (a lagging filter catching up is no still hand)
+            paced = phase - self._jump
+            ahead = self._ref + (rest.prior_hand(paced) - rest.prior_hand(self._ref_phase))
             if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
                     and end_score(y) > self.arrival):
                 self.paused, self.since = True, t
         return 0.0
+
+    def updated(self, phase: float) -> None:
+        """The filter's phase after its update with the observation just given to
+        :meth:`observe` (the update's move of the phase is not the partner's pace)."""
+        if self._before is not None:
+            self._jump += phase - self._before
+            self._before = None
 
     def prior_still(self, phase: float, phase_std: float) -> bool:
         """Does the prior itself hold the observed hand still where the partner may be? True
