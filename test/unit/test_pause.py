@@ -260,3 +260,22 @@ def test_both_filters_follow_a_partial_observation_through_its_turning_point(str
         for k in range(n):
             filt.assimilate(_hand(stroke, k / (n - 1)), 0.0 if k == 0 else 1.0 / RATE)
             assert not filt.paused
+
+
+def test_the_filters_own_corrections_are_not_the_partners_pace():
+    """A lagging filter whose update moves the phase on (catching up with a fast partner) has
+    not seen a still hand; the same advance by prediction is a pause."""
+    w = PauseWatch(_regions())
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.updated(0.35)                                          # the update moved it 0.15
+    assert w.observe(0.03, np.array([2.0]), 0.351, _far_end) == 0.0 and not w.paused
+    w.updated(0.351)
+    assert w.observe(0.2, np.array([2.0]), 0.5, _far_end) == 0.0 and w.paused  # predicted
+
+
+def test_no_pause_before_the_onset_phase():
+    w = PauseWatch(RestRegions(StillnessTest(np.ones(1), 1.0), 0.4, 0.8,
+                               np.linspace(0.0, 10.0, GRID)[:, None], np.ones(1)))
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.observe(0.2, np.array([2.0]), 0.35, _far_end)     # the prior moved 1.5, but before 0.4
+    assert not w.paused
