@@ -29,10 +29,12 @@ nothing observed could restart it). The rules below replace the model where it h
   estimate (a fast partner) is kept;
 * **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
   partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
-  hand, from the phase the filter had then to the phase it has now, has moved away from it
-  by more than ``threshold``, the hand is not where the filter expects the reach to end
-  (:func:`arrival_threshold`), and the prior's own observed hand does not turn (every
-  observed DoF) between the phases the filter has had since, widened by its phase std
+  hand, from the phase the filter had then to the phase its predictions have carried it to
+  since (the moves of its updates, corrections of where the partner is, not counted:
+  :meth:`PauseWatch.updated`), has moved away from it by more than ``threshold``, the hand
+  is not where the filter expects the reach to end (:func:`arrival_threshold`), and the
+  prior's own observed hand does not turn (every observed DoF) between the phases the
+  filter has had since, widened by its phase std
   (:func:`turning_points`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
   observed movement stands still at its turning points while the interaction goes on): the
   partner is not where the filter's pace puts them but where they were, so they have
