@@ -8,7 +8,8 @@ import pytest
 from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
 from bip_ros.core.filter import BipFilter, FilterConfig
 from bip_ros.core.model import BipModel
-from bip_ros.core.stillness import GRID, PauseWatch, RestRegions, StillnessTest, rest_regions
+from bip_ros.core.stillness import (GRID, PauseWatch, RestRegions, StillnessTest, rest_regions,
+                                    turning_points)
 from bip_ros.core.synthetic import make_demos
 
 RATE = 30.0
@@ -129,10 +130,8 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
-def test_pause_hold_is_off_by_default_and_on_when_asked(model):
-    # Off: with it on, the handwritten set (one observed DoF of a 2-D stroke, where a still x
-    # is no pause of the partner) is worse at 50 / 75 % (0.170 / 0.112 against 0.160 / 0.080).
-    assert not FilterConfig().pause_hold and not EnsembleConfig().pause_hold
+def test_pause_hold_is_on_by_default_and_off_when_asked(model):
+    assert FilterConfig().pause_hold and EnsembleConfig().pause_hold
     for on in (False, True):
         for filt in (BipFilter(model, FilterConfig(initial_phase=0.3, pause_hold=on)),
                      EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16,
@@ -188,10 +187,95 @@ def test_pause_outlasting_the_deadline_is_an_arrival(model):
     while filt.time < 1.0:
         filt.assimilate(y, 1.0 / RATE)
     assert not filt.paused and filt._end_still
-    assert filt.phase >= reg.rest_phase
+    assert filt.phase >= reg.rest_phase     # the arrival's own sample does not pull it back
     v0 = model.phase_velocity_mean
     # the end rest from rest_phase on at the mean pace from the stop, or from now if over
     t_end = filt._pause.since + (1.0 - reg.rest_phase) / v0
     assert t_end > filt.time
     assert filt._t_end == pytest.approx(t_end, rel=1e-12)
     assert filt.phase_velocity >= (1.0 - filt.phase) / (filt._t_end - filt.time) * (1 - 1e-9)
+
+
+# ---------------------------------------------------------------- partial observation
+@pytest.fixture(scope='module')
+def stroke():
+    """A stroke observed in x only (like the handwritten set): x = a sin(2 pi phase) turns at
+    phases 0.25 and 0.75 while the controlled y goes on."""
+    rng = np.random.default_rng(11)
+    demos = []
+    for _ in range(30):
+        T = int(rng.uniform(75, 105))
+        ph = np.linspace(0.0, 1.0, T)
+        x = rng.normal(1.0, 0.1) * np.sin(2 * np.pi * ph) + 0.03 * rng.standard_normal(T)
+        demos.append(np.stack([x, ph + 0.01 * rng.standard_normal(T)], axis=1))
+    return BipModel.train(demos, slice(0, 1), n_basis=10, sample_rate_hz=RATE)
+
+
+def _still_watch(rest, y, phases, phase_std, gate):
+    """Whether a hand held at ``y`` while the filter's phase runs through ``phases`` is taken
+    for a pause (``gate`` False: without the prior's turning points)."""
+    w = PauseWatch(rest)
+    if not gate:
+        w._turns = None
+    paused = []
+    for k, phase in enumerate(phases):
+        w.observe(k / RATE, y, phase, _far_end, phase_std=phase_std)
+        paused.append(w.paused)
+    return any(paused)
+
+
+def test_the_prior_holds_a_partial_observation_still_at_its_turning_points(stroke):
+    rest = rest_regions(stroke, 1e-3)
+    turns = np.linspace(0.0, 1.0, GRID)[turning_points(rest.hand)[:, 0]]
+    assert turns.size == 2 and np.allclose(turns, [0.25, 0.75], atol=0.03)
+    # x still at its turning point while the filter's phase runs on from before it (lagging
+    # by up to 0.1, 2.5 of its phase stds): a pause to the bare rule, none once the
+    # prior's turning points are consulted
+    y = _hand(stroke, 0.25)
+    phases = np.linspace(0.15, 0.24, 10)
+    assert _still_watch(rest, y, phases, 0.04, gate=False)
+    assert not _still_watch(rest, y, phases, 0.04, gate=True)
+    # the same lag with a phase std too small to reach the turning point: a pause
+    assert _still_watch(rest, y, phases, 0.001, gate=True)
+    # x still where the prior's x moves fast (phase 0.45): a pause either way
+    y = _hand(stroke, 0.45)
+    phases = np.linspace(0.45, 0.57, 13)
+    assert _still_watch(rest, y, phases, 0.04, gate=False)
+    assert _still_watch(rest, y, phases, 0.04, gate=True)
+
+
+def test_a_straight_reach_has_no_turning_point_between_its_rests(model):
+    rest = rest_regions(model, 1e-3)
+    ph = np.linspace(0.0, 1.0, GRID)
+    reach = (ph >= rest.onset_phase) & (ph <= rest.rest_phase)
+    assert not turning_points(rest.hand)[reach].all(axis=1).any()
+
+
+def test_both_filters_follow_a_partial_observation_through_its_turning_point(stroke):
+    """The prior mean stroke at the prior's pace, filtered with the rule on: never paused."""
+    v0 = stroke.phase_velocity_mean
+    for filt in (BipFilter(stroke), EnsembleBipFilter(stroke, EnsembleConfig(ensemble_size=64))):
+        assert filt._pause is not None
+        n = int(1.0 / v0 * RATE)
+        for k in range(n):
+            filt.assimilate(_hand(stroke, k / (n - 1)), 0.0 if k == 0 else 1.0 / RATE)
+            assert not filt.paused
+
+
+def test_the_filters_own_corrections_are_not_the_partners_pace():
+    """A lagging filter whose update moves the phase on (catching up with a fast partner) has
+    not seen a still hand; the same advance by prediction is a pause."""
+    w = PauseWatch(_regions())
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.updated(0.35)                                          # the update moved it 0.15
+    assert w.observe(0.03, np.array([2.0]), 0.351, _far_end) == 0.0 and not w.paused
+    w.updated(0.351)
+    assert w.observe(0.2, np.array([2.0]), 0.5, _far_end) == 0.0 and w.paused  # predicted
+
+
+def test_no_pause_before_the_onset_phase():
+    w = PauseWatch(RestRegions(StillnessTest(np.ones(1), 1.0), 0.4, 0.8,
+                               np.linspace(0.0, 10.0, GRID)[:, None], np.ones(1)))
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.observe(0.2, np.array([2.0]), 0.35, _far_end)     # the prior moved 1.5, but before 0.4
+    assert not w.paused
