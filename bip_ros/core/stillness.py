@@ -27,49 +27,9 @@ nothing observed could restart it). The rules below replace the model where it h
   (:meth:`RestRegions.end_time`, :meth:`RestRegions.end_velocity`): a partner who was slow or
   paused in the reach does not leave the phase stuck where the reach ended. A faster
   estimate (a fast partner) is kept;
-* **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
-  partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
-  hand, from the phase the filter had then to the phase its predictions have carried it to
-  since (the moves of its updates, corrections of where the partner is, not counted:
-  :meth:`PauseWatch.updated`), has moved away from it by more than ``threshold``, the hand
-  is not where the filter expects the reach to end (:func:`arrival_threshold`), and the
-  prior's own observed hand does not turn (every observed DoF) between the phases the
-  filter has had since, widened by its phase std
-  (:func:`turning_points`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
-  observed movement stands still at its turning points while the interaction goes on): the
-  partner is not where the filter's pace puts them but where they were, so they have
-  stopped. The filter
-  then holds the phase and reports a phase velocity of 0 (an explicit stopped mode: the
-  constant-velocity model would instead carry the phase on, the weights absorbing the
-  mismatch, and the end-rest floor would mistake the pause for the arrival), skips the still
-  observations, and when the hand moves again goes on from the held state, the end-rest
-  deadline moved by the length of the pause. A partner slower than half the filter's pace
-  is held the same way until the hand has moved (the still test then resets). A pause that
-  lasts past that deadline (the time the demonstrations, at their mean pace from the onset,
-  would have ended) is taken for an arrival, when the hand stopped, short of where the
-  prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
-  pace from the stop (from the time-out if that is already over); no pause after that.
-* **tempo** (:class:`OnsetTempo`): from the onset on, the time the partner's hand takes to
-  get as far from its start as the prior hand is where it moves fastest (mid-reach), against
-  the phase the prior takes between the same two distances, is the partner's own phase
-  velocity; where it lies above the filter's 95 % interval of its velocity it replaces the
-  mean (:func:`tempo_step`), once per interaction. A filter that reaches the moving prior
-  only after the partner is well on the way otherwise keeps a velocity near the prior's, plus
-  whatever the catch-up gave (report claim 2: a fast partner's velocity followed their speed
-  with a slope of 0.05 against the ideal 0.26).
-
-Pause or arrival? A hand that stops short of where the *prior* ends may have arrived: a
-partner faster than the filter (the phase lags the stop) or one whose reach ends elsewhere
-(demonstrators' final hands spread 7-8 cm per axis). A position test against the prior's end
-spread cannot tell that from a pause mid-reach, but the filter's *posterior* can: having
-followed this partner's reach, its belief of where this reach ends, ``h(1)`` under the
-posterior weights, has covariance ``J P J'`` (``J`` the basis row at phase 1). The stop is
-an arrival when the still hand is within that covariance plus the observation noise of the
-predicted end (the whitened squared distance under the ``1 - ARRIVAL_LEVEL`` chi-square
-quantile), a pause when that hypothesis is rejected. The level is large on purpose (0.05,
-against the still test's 1e-3): a pause taken for an arrival makes the robot finish the
-handshake while the partner waits, an arrival taken for a pause only makes it wait until the
-deadline below, so the rule leans to pauses.
+* **pause** and **tempo**: the mid-reach pause rule (:class:`bip_ros.core.pause.PauseWatch`)
+  and the partner's own tempo from the onset (:class:`bip_ros.core.tempo.OnsetTempo`)
+  build on the still-hand test here; their own modules describe them.
 
 The threshold is the ``1 - false_alarm`` quantile of the chi-square distribution with
 ``D_o`` degrees of freedom, on the difference of two observations whitened by twice a still
@@ -82,15 +42,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from .model import BipModel
 
-__all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'PauseWatch', 'replay_onset', 'arrive',
-           'OnsetTempo', 'TempoLevels', 'tempo_levels', 'tempo_step', 'TEMPO_Z',
-           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL', 'turning_points',
+__all__ = ['RestRegions', 'StillnessTest', 'HeldSamples', 'replay_onset', 'arrive',
+           'stillness_threshold', 'arrival_threshold', 'ARRIVAL_LEVEL',
            'observation_scatter', 'final_spread',
            'prior_observed_mean', 'rest_regions', 'GRID', 'HOLD_CAPACITY']
 
@@ -111,7 +69,7 @@ def stillness_threshold(false_alarm: float, n_observed: int) -> float:
 
 ARRIVAL_LEVEL = 0.05
 """Probability that the pause rule takes a partner who arrived where the filter's posterior
-puts the end of the reach for one who paused (module docstring)."""
+puts the end of the reach for one who paused (:mod:`bip_ros.core.pause`, "Pause or arrival?")."""
 
 
 def arrival_threshold(n_observed: int, level: float = ARRIVAL_LEVEL) -> float:
@@ -128,22 +86,6 @@ def prior_observed_mean(model: BipModel, phases: np.ndarray) -> np.ndarray:
     obs = model.observed_idx
     out = np.stack([model.bases[d].values(phases) @ model.mean_w[sl[d]] for d in obs], axis=1)
     return model.from_scaled(out, obs)
-
-
-def turning_points(hand: np.ndarray) -> np.ndarray:
-    """Where each observed DoF of a tabulated prior hand (``(GRID, D_o)``) stands still:
-    ``(GRID, D_o)``, True at the grid phases where the DoF's slope changes sign (or is 0).
-
-    A DoF that turns stands still there while the interaction goes on: a partner at the
-    turning point of a partially observed movement (the handwritten set observes x of a 2-D
-    stroke, x turns where the stroke reverses in x and goes on in y) holds the observed hand
-    still without having stopped (:class:`PauseWatch`). A straight reach has no turning
-    point between its rests."""
-    d = np.diff(np.asarray(hand, float), axis=0)
-    sign = np.sign(d)
-    turn = np.zeros(hand.shape, bool)
-    turn[1:-1] = (sign[1:] != sign[:-1]) | (sign[1:] == 0)
-    return turn
 
 
 def observation_scatter(model: BipModel) -> np.ndarray:
@@ -331,96 +273,6 @@ class HeldSamples:
         yield t_onset - prev, None, False
 
 
-class PauseWatch:
-    """The pause rule (module docstring): is the partner stopped in the reach?
-
-    Fed every observation after the onset (:meth:`observe`); :attr:`paused` says whether the
-    filter holds the phase now. Only the hand where it last moved and the filter's phase then
-    are kept, so a step costs two table look-ups and two whitened distances (and, when the
-    hand is still away from the filter's pace, the filter's ``end_score``: one ``D_o x D_o``
-    solve).
-    """
-
-    def __init__(self, rest: RestRegions) -> None:
-        self.rest = rest
-        self.arrival = arrival_threshold(rest.test.inv_var.size)
-        # the prior hand's turning points, cumulative per DoF (None: no table, no gate)
-        self._turns = (None if rest.hand is None
-                       else np.cumsum(turning_points(rest.hand), axis=0))
-        self.paused = False
-        self.timed_out = False                  # the last pause outlasted the deadline
-        self.arrived = False                    # ... so the partner arrived: no more pauses
-        self._ref: np.ndarray | None = None     # the hand where it last moved
-        self._ref_phase = 0.0                   # the filter's phase then
-        self._jump = 0.0                        # phase moved by the filter's updates since
-        self._before: float | None = None       # the phase given to the last observe
-        self.since = 0.0                        # filter time the last pause began
-
-    def observe(self, t: float, y: np.ndarray, phase: float,
-                end_score: Callable[[np.ndarray], float], deadline: float = math.inf,
-                phase_std: float = 0.0) -> float:
-        """One observation ``y`` at filter time ``t`` with the filter at ``phase`` (before its
-        update); ``end_score(y)``: the squared distance of ``y`` from the filter's own
-        predicted hand at phase 1, whitened by that prediction's posterior covariance plus
-        the observation noise (a partner who stopped where the filter believes this reach
-        ends has arrived, not paused, even if the prior's reach would go on; compared with
-        :func:`arrival_threshold`, only when the hand is still away from the filter's pace).
-        Returns the length (s) of a pause that this observation ends,
-        else 0. A pause still going at ``deadline`` (filter time) ends with
-        :attr:`timed_out` set (the filter then takes the partner to have arrived).
-        ``phase_std``: the filter's phase standard deviation, the band of phases the still
-        spell may have begun at (:meth:`prior_still`)."""
-        rest = self.rest
-        self.timed_out = False
-        self._before = phase
-        if self._ref is None or rest.test.moved(y, self._ref):
-            ended = t - self.since if self.paused else 0.0
-            self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
-            self._jump = 0.0
-            return ended
-        if self.paused and t >= deadline:
-            self.paused, self.timed_out, self.arrived = False, True, True
-        elif not (self.paused or self.arrived) and rest.onset_phase <= phase < rest.rest_phase:
-            # at the filter's pace: its prediction since, not its updates' corrections of
-            # where the partner is (a lagging filter catching up is no still hand)
-            paced = phase - self._jump
-            ahead = self._ref + (rest.prior_hand(paced) - rest.prior_hand(self._ref_phase))
-            if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
-                    and end_score(y) > self.arrival):
-                self.paused, self.since = True, t
-        return 0.0
-
-    def updated(self, phase: float) -> None:
-        """The filter's phase after its update with the observation just given to
-        :meth:`observe` (the update's move of the phase is not the partner's pace)."""
-        if self._before is not None:
-            self._jump += phase - self._before
-            self._before = None
-
-    def prior_still(self, phase: float, phase_std: float) -> bool:
-        """Does the prior itself hold the observed hand still where the partner may be? True
-        when every observed DoF of the prior mean hand turns (:func:`turning_points`)
-        between the phase at which the hand last moved and ``phase``, widened by ``BAND_Z``
-        phase standard deviations each way and clipped to the reach ``[onset_phase,
-        rest_phase]`` (beyond it the onset and end rules, and the end-score test, decide).
-        Then the still hand is what a partner does who goes on, not a pause."""
-        if self._turns is None:
-            return False
-        rest, n = self.rest, GRID - 1
-        lo = max(min(self._ref_phase, phase) - BAND_Z * phase_std, rest.onset_phase)
-        hi = min(max(self._ref_phase, phase) + BAND_Z * phase_std, rest.rest_phase, 1.0)
-        if hi < lo:
-            return False
-        i, j = int(math.floor(lo * n)), int(math.ceil(hi * n))
-        before = self._turns[i - 1] if i > 0 else 0
-        return bool(np.all(self._turns[j] - before > 0))
-
-
-BAND_Z = 1.959963984540054
-"""Half-width, in phase standard deviations, of the band :meth:`PauseWatch.prior_still`
-searches: the two-sided ``ARRIVAL_LEVEL`` normal quantile."""
-
-
 def replay_onset(filt, rest: RestRegions, mean_velocity: float) -> tuple[bool, float]:
     """The onset replay of both filters (:meth:`HeldSamples.replay`): ``filt`` (a
     ``BipFilter`` or ``EnsembleBipFilter``) stops waiting, and its held observations run
@@ -442,127 +294,13 @@ def replay_onset(filt, rest: RestRegions, mean_velocity: float) -> tuple[bool, f
 
 
 def arrive(filt, mu: np.ndarray, y: np.ndarray) -> None:
-    """A pause outlasted the deadline (:class:`PauseWatch`), in either filter (``mu``: its
-    state mean, phase first): the partner arrived when the hand stopped; the end rest from
-    ``rest_phase`` on, at the mean pace from the stop (from now if that would already be over)."""
+    """A pause outlasted the deadline (:class:`bip_ros.core.pause.PauseWatch`), in either
+    filter (``mu``: its state mean, phase first): the partner arrived when the hand stopped;
+    the end rest from ``rest_phase`` on, at the mean pace from the stop (from now if that would
+    already be over)."""
     rest = filt._rest
     mu[0] = min(max(mu[0], rest.rest_phase), 1.0)
     filt._end_ref, filt._end_still = y.copy(), True
     v0 = filt.model.phase_velocity_mean
     t_end = rest.end_time(filt._pause.since, float(mu[0]), v0)
     filt._t_end = t_end if t_end > filt.time else rest.end_time(filt.time, float(mu[0]), v0)
-
-
-@dataclass(frozen=True)
-class TempoLevels:
-    """Where the prior's reach is measured for the onset tempo (:class:`OnsetTempo`): the
-    prior mean hand's squared whitened distance from its phase-0 position reaches ``start2``
-    (the still-hand threshold: the motion onset) at phase ``start_phase`` and ``mid2`` (its
-    value where the prior hand moves fastest, the middle of the reach) at ``mid_phase``."""
-
-    start2: float
-    mid2: float
-    start_phase: float
-    mid_phase: float
-
-
-def tempo_levels(rest: RestRegions) -> TempoLevels | None:
-    """The :class:`TempoLevels` of ``rest``'s prior hand; None without rules, or where the
-    prior hand never moves by the still-hand test before its fastest point."""
-    if not rest.enabled or rest.hand is None or not np.all(rest.test.inv_var > 0):
-        return None
-    ph = np.linspace(0.0, 1.0, GRID)
-    d = np.sqrt(((rest.hand - rest.hand[0]) ** 2 * rest.test.inv_var).sum(axis=1))
-    start = math.sqrt(rest.test.threshold)
-    n = GRID if not math.isfinite(rest.rest_phase) else int(round(rest.rest_phase * (GRID - 1))) + 1
-    k_mid = int(np.argmax(np.diff(d[:max(n, 2)]))) + 1   # the reach's fastest step
-    mid = float(d[k_mid])
-    if mid <= start or not np.any(d[:k_mid + 1] >= start):
-        return None
-
-    def phase_at(level: float) -> float:                 # first crossing, interpolated
-        k = int(np.flatnonzero(d >= level)[0])
-        if k == 0:
-            return 0.0
-        return float(ph[k - 1] + (level - d[k - 1]) / (d[k] - d[k - 1]) * (ph[k] - ph[k - 1]))
-
-    return TempoLevels(start * start, mid * mid, phase_at(start), phase_at(mid))
-
-
-class OnsetTempo:
-    """The partner's tempo from their own reach: the time their hand takes from the motion
-    onset (its distance from the first still observation crossing the still-hand threshold)
-    to the distance the prior hand has where it moves fastest, against the phase the prior
-    takes between the same two distances (:class:`TempoLevels`). Distances from the start are
-    compared, so the estimate needs no phase estimate. A partner who reaches less far than
-    the prior takes longer to its mid-reach distance (under-estimated), one who reaches
-    further less long (on the report's full protocol the estimate follows ``1 / duration``
-    with a correlation of about 0.8 per speed and a 12-13 % relative error).
-
-    Made at the onset (:meth:`start`, from the last held observation and the onset one); fed
-    every observation after it (:meth:`observe`, one whitened distance each) until it returns
-    the phase velocity, once.
-    """
-
-    def __init__(self, levels: TempoLevels, inv_var: np.ndarray, origin: np.ndarray,
-                 t_start: float, t_prev: float, d2_prev: float) -> None:
-        self.levels, self.inv_var, self.origin = levels, inv_var, origin
-        self.t_start = t_start                 # when the hand crossed the onset distance
-        self._prev = (t_prev, d2_prev)
-        self.done = False                      # the mid-reach distance has been reached
-
-    @classmethod
-    def start(cls, levels: TempoLevels | None, inv_var: np.ndarray, held: HeldSamples,
-              t: float, y: np.ndarray) -> 'OnsetTempo | None':
-        """At the onset observation ``y`` (time ``t``), before ``held`` is replayed."""
-        if levels is None or not held.values:
-            return None
-        origin = held.values[0]
-        d_prev = math.sqrt(_d2(held.values[-1], origin, inv_var))
-        d2 = _d2(y, origin, inv_var)
-        d, t_prev, start = math.sqrt(d2), held.times[-1], math.sqrt(levels.start2)
-        t_cross = t_prev + (start - d_prev) / (d - d_prev) * (t - t_prev) if d > d_prev else t
-        return cls(levels, inv_var, origin, min(max(t_cross, t_prev), t), t, d2)
-
-    def observe(self, t: float, y: np.ndarray) -> float | None:
-        """The phase velocity when the hand reaches the prior's mid-reach distance (at time
-        ``t`` with ``y``; :attr:`done` is then set), else None."""
-        d2 = _d2(y, self.origin, self.inv_var)
-        t_prev, d2_prev = self._prev
-        self._prev = (t, d2)
-        lv = self.levels
-        if d2 < lv.mid2:
-            return None
-        self.done = True
-        d, d_prev, mid = math.sqrt(d2), math.sqrt(d2_prev), math.sqrt(lv.mid2)
-        t_mid = t_prev + (mid - d_prev) / (d - d_prev) * (t - t_prev) if d > d_prev else t
-        if t_mid <= self.t_start:
-            return None
-        return (lv.mid_phase - lv.start_phase) / (t_mid - self.t_start)
-
-
-TEMPO_Z = 1.959963984540054
-"""The partner's own tempo replaces a filter's phase velocity only where it lies above the
-filter's two-sided 95 % interval of it (:func:`tempo_step`)."""
-
-
-def tempo_step(filt, mu: np.ndarray, y: np.ndarray) -> None:
-    """One observation ``y`` for the tempo measurement of either filter (``filt._tempo``, an
-    :class:`OnsetTempo`; ``mu`` its state mean, phase first). Once the hand is where the
-    prior's moves fastest, the partner's tempo replaces the phase velocity mean when it lies
-    above the filter's 95 % interval (:data:`TEMPO_Z` posterior standard deviations): until
-    then the velocity has only followed a phase that the still prior hand before the reach
-    could not place. Only upwards: a partner who reaches less far than the prior takes longer
-    to its mid-reach distance, and a velocity set too low stalls the phase short of the end
-    rest, where nothing restarts it."""
-    v = filt._tempo.observe(filt.time, y)
-    if filt._tempo.done:
-        filt._tempo = None
-    if v is not None and v - mu[1] > TEMPO_Z * filt.phase_velocity_std:
-        mu[1] = v
-        filt._clip()
-
-
-def _d2(y: np.ndarray, origin: np.ndarray, inv_var: np.ndarray) -> float:
-    d = y - origin
-    return float(d @ (d * inv_var))
