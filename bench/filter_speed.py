@@ -86,7 +86,7 @@ def main() -> None:
                                lambda m, e=size: make_filter(m, 'ebip', ensemble_size=e)))
     if not args.no_dense:
         from dense_ekf import DenseEkf
-        from bip_ros.core.filter import FilterConfig
+        from bip_ros.core.filter_config import FilterConfig
         dense = DenseEkf(model, FilterConfig())
         ms = []
         f = BipFilter(model)

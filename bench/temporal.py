@@ -24,7 +24,7 @@ def main() -> None:
     ap.add_argument('--people', type=int, default=None, help='new participants per trajectory')
     ap.add_argument('--ensemble-size', type=int, default=None, help='eBIP members')
     ap.add_argument('--no-pause-hold', action='store_true',
-                    help='switch the mid-reach pause rule (stillness.PauseWatch, on by default) '
+                    help='switch the mid-reach pause rule (pause.PauseWatch, on by default) '
                          'off in both filters')
     ap.add_argument('--out', default='out/temporal')
     args = ap.parse_args()

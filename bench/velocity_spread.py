@@ -12,7 +12,7 @@ and correlation against 1 / duration, the residual spread) and the filter's post
 --full is the report's full protocol (16 per speed). --velocity-noise-floor runs the report's
 core closed loop with ``FilterConfig.velocity_noise_floor`` set (relative process noise);
 --no-onset-tempo with ``FilterConfig.onset_tempo`` off (the filter before the partner's own
-tempo, ``stillness.OnsetTempo``). The last line is the chance that the claim's ordering holds
+tempo, ``tempo.OnsetTempo``). The last line is the chance that the claim's ordering holds
 with this many interactions per speed even for a filter that followed every partner's own
 speed exactly (Gaussian draws with the partner std column): what the protocol can test.
 """
@@ -34,9 +34,12 @@ def _with_defaults(**defaults) -> None:
     """Every FilterConfig built from here on has these defaults (the report's core loop
     builds its own config, run.run_bip_core)."""
     from bip_ros.core import filter as filt
-    base = filt.FilterConfig
+    from bip_ros.core import filter_config
+    base = filter_config.FilterConfig
     fields = [(k, type(v), dataclasses.field(default=v)) for k, v in defaults.items()]
-    filt.FilterConfig = dataclasses.make_dataclass('FilterConfig', fields, bases=(base,))
+    # its home module (later imports of it) and BipFilter's default config
+    filter_config.FilterConfig = filt.FilterConfig = dataclasses.make_dataclass(
+        'FilterConfig', fields, bases=(base,))
 
 
 def ordering_chance(stds: list[float], n: int, draws: int = 100_000, seed: int = 0) -> float:

@@ -44,11 +44,13 @@ from scipy.linalg.blas import dgemm
 
 from bip_ros.params import node_spec
 
-from .filter import (Rollout, _basis_groups, check_false_alarm, default_stillness_false_alarm,
-                     process_noise, resolve_phase_accel_noise, rollout_grid)
+from .filter_config import (check_false_alarm, default_stillness_false_alarm, process_noise,
+                            resolve_phase_accel_noise)
 from .model import BipModel
-from .stillness import (HeldSamples, OnsetTempo, PauseWatch, arrive, replay_onset, rest_regions,
-                        tempo_levels, tempo_step)
+from .pause import PauseWatch
+from .rollout import Rollout, basis_groups, rollout_grid
+from .stillness import HeldSamples, arrive, replay_onset, rest_regions
+from .tempo import OnsetTempo, tempo_levels, tempo_step
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
@@ -61,7 +63,7 @@ FORMS = ('sqrt', 'perturbed')
 @dataclass
 class EnsembleConfig:
     """Run-time knobs of the ensemble filter; the first five mean what they mean in
-    :class:`bip_ros.core.filter.FilterConfig`."""
+    :class:`bip_ros.core.filter_config.FilterConfig`."""
 
     # white-noise phase acceleration spectral density (1/s^3); None or negative: the model's
     phase_accel_noise: float | None = None
@@ -74,11 +76,11 @@ class EnsembleConfig:
     form: str = 'sqrt'                    # 'sqrt' (ETKF transform) or 'perturbed' observations
     jitter: float = 0.0                   # regularising weight noise (x prior std) on demo draws
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
-    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
+    # hold the phase while the hand is stopped in the reach (pause.PauseWatch; a stop
     # where the posterior predicts the reach's end is an arrival, not a pause, and one the
     # prior's own observed hand makes while the interaction goes on is no pause either)
     pause_hold: bool = True
-    onset_tempo: bool = True              # as FilterConfig.onset_tempo (stillness.OnsetTempo)
+    onset_tempo: bool = True              # as FilterConfig.onset_tempo (tempo.OnsetTempo)
 
     def validate(self) -> None:
         q = self.phase_accel_noise
@@ -117,8 +119,8 @@ class EnsembleBipFilter:
         self._obs_w, self._ctl_w = m.weight_index(self._obs), m.weight_index(self._ctl)
         self._n_a = 2 + self._obs_w.size
         self._order = np.concatenate([self._obs_w, self._ctl_w])   # member column -> model weight
-        self._obs_groups = _basis_groups(m, self._obs)
-        self._ctl_groups = _basis_groups(m, self._ctl)
+        self._obs_groups = basis_groups(m, self._obs)
+        self._ctl_groups = basis_groups(m, self._ctl)
         self._z_off = m.offset[self._obs].copy()
         self._z_inv_scale = 1.0 / m.scale[self._obs]
         self._R_diag = m.noise_var[self._obs] * self.config.measurement_noise_scale
@@ -174,7 +176,7 @@ class EnsembleBipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         self._tempo: OnsetTempo | None = None       # measuring the partner's tempo
-        # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
+        # stopped in the reach (pause.PauseWatch): phase held, velocity reported 0
         self._pause = (PauseWatch(self._rest)
                        if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None
@@ -229,7 +231,7 @@ class EnsembleBipFilter:
     @property
     def phase_velocity(self) -> float:
         """The mean phase velocity; 0 while the filter waits for the hand to move
-        or holds a pause (:class:`bip_ros.core.stillness.PauseWatch`)."""
+        or holds a pause (:class:`bip_ros.core.pause.PauseWatch`)."""
         return 0.0 if self.waiting or self.paused else float(self._mu[1])
 
     @property
@@ -324,7 +326,7 @@ class EnsembleBipFilter:
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, arrived)
         if self._tempo is not None:
-            tempo_step(self, self._mu, y)        # the partner's own tempo (stillness.OnsetTempo)
+            tempo_step(self, self._mu, y)        # the partner's own tempo (tempo.OnsetTempo)
         if self._pause is not None:
             self._pause.updated(self.phase)
 
@@ -376,7 +378,7 @@ class EnsembleBipFilter:
     def _end_score(self, y: np.ndarray) -> float:
         """Squared distance of ``y`` (data units) from the ensemble's mean hand at phase 1,
         whitened by the members' spread there plus the observation noise
-        (:class:`bip_ros.core.stillness.PauseWatch`: has the partner arrived?)."""
+        (:class:`bip_ros.core.pause.PauseWatch`: has the partner arrived?)."""
         w_obs = self._A[:, 2:self._n_a] + self._mu[2:self._n_a]       # (E, observed weights)
         h = np.empty((self._E, self._obs.size))
         for basis, rows, widx in self._obs_groups:

@@ -36,145 +36,24 @@ records the predictive log-likelihood of its observation (``last_log_likelihood`
 the floor squared: a tempo that wanders by a share of itself, so faster estimates are less
 certain (``bench/velocity_spread.py`` measures what it does to report claim 2).
 ``FilterConfig.onset_tempo`` (on) measures the partner's own tempo in the first half of the
-reach (:class:`bip_ros.core.stillness.OnsetTempo`) and raises the phase velocity to it where
+reach (:class:`bip_ros.core.tempo.OnsetTempo`) and raises the phase velocity to it where
 it lies above the filter's 95 % interval: the velocity otherwise stays near the prior's plus
 whatever catching up with the reach gave, for fast partners (report claim 2).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg.blas import dgemm
 from scipy.linalg.lapack import dpotrf, dtrtri
 
-from bip_ros.params import node_spec
-
+from .filter_config import FilterConfig, process_noise, resolve_phase_accel_noise
 from .model import BipModel
-from .stillness import (HeldSamples, OnsetTempo, PauseWatch, RestRegions, arrive, replay_onset,
-                        rest_regions, tempo_levels, tempo_step)
-
-
-@dataclass
-class FilterConfig:
-    """Run-time knobs of the filter (not part of the model)."""
-
-    # white-noise phase acceleration spectral density (1/s^3); None or negative: the model's
-    # (``BipModel.phase_accel_noise``, or DEFAULT_PHASE_ACCEL_NOISE for an untuned model)
-    phase_accel_noise: float | None = None
-    measurement_noise_scale: float = 1.0  # multiplies the model's per-DoF noise variances
-    initial_phase: float = 0.0
-    max_rollout_samples: int = 2000       # cap of a rollout by time step when phase velocity ~ 0
-    min_phase_velocity: float = 0.0       # the phase velocity is kept >= this (1/s)
-    full_covariance: bool = False         # also maintain the full controlled covariance block
-    pending_limit: int = 256              # low-rank columns stacked before they are folded in
-    joseph: bool = False                  # Joseph-form update of the active block (slower)
-    # per-observation probability that the still-hand test takes a still hand for a moving
-    # one (bip_ros.core.stillness); 0: no onset hold and no end-rest floor
-    stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
-    # hold the phase while the hand is stopped in the reach (stillness.PauseWatch; a stop
-    # where the posterior predicts the reach's end is an arrival, not a pause, and one the
-    # prior's own observed hand makes while the interaction goes on is no pause either)
-    pause_hold: bool = True
-    # relative phase-velocity process noise: the acceleration noise scales with
-    # (v / prior mean velocity)^2, at least this fraction^2 of it (a tempo that wanders by a
-    # share of itself); None: the paper's constant noise
-    velocity_noise_floor: float | None = None
-    # the phase velocity from the partner's own reach (stillness.OnsetTempo): the time from
-    # the motion onset to the prior's mid-reach distance; needs the still-hand rules
-    onset_tempo: bool = True
-
-    def validate(self) -> None:
-        q = self.phase_accel_noise
-        if q is not None and not math.isfinite(q):
-            raise ValueError(f'filter config phase_accel_noise must be finite, got {q}')
-        check_false_alarm(self.stillness_false_alarm)
-        for name in ('measurement_noise_scale', 'min_phase_velocity'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f'filter config {name} must be a finite number >= 0, got {v}')
-        if self.measurement_noise_scale <= 0:
-            raise ValueError('filter config measurement_noise_scale must be > 0')
-        if not 0.0 <= self.initial_phase <= 1.0:
-            raise ValueError(f'filter config initial_phase must lie in [0, 1], got {self.initial_phase}')
-        f = self.velocity_noise_floor
-        if f is not None and not (math.isfinite(f) and f > 0):
-            raise ValueError(f'filter config velocity_noise_floor must be > 0 or None, got {f}')
-        if int(self.pending_limit) < 1:
-            raise ValueError('filter config pending_limit must be >= 1')
-        if int(self.max_rollout_samples) < 2:
-            raise ValueError('filter config max_rollout_samples must be >= 2')
-
-
-def default_stillness_false_alarm() -> float:
-    """bip_node's ``stillness_false_alarm`` default (its one home is the node's spec)."""
-    return float(node_spec('bip_node')['stillness_false_alarm'].default)
-
-
-def check_false_alarm(a: float) -> None:
-    if not (math.isfinite(a) and 0.0 <= a < 1.0):
-        raise ValueError(f'filter config stillness_false_alarm must lie in [0, 1), got {a}')
-
-
-DEFAULT_PHASE_ACCEL_NOISE = 1e-3
-"""Phase process noise (1/s^3) of a model trained without tuning (format 1 or raw ``train``)."""
-
-
-def resolve_phase_accel_noise(model: BipModel, override: float | None = None) -> float:
-    """The phase process noise a filter runs: ``override`` when it is >= 0, else the model's."""
-    if override is not None and override >= 0:
-        return float(override)
-    q = model.phase_accel_noise
-    return DEFAULT_PHASE_ACCEL_NOISE if q is None else float(q)
-
-
-@dataclass
-class Rollout:
-    """A predicted trajectory from the current phase to 1."""
-
-    phases: np.ndarray              # (N,)
-    times: np.ndarray               # (N,) s from now (inf where the phase velocity is 0)
-    controlled: np.ndarray          # (N, D_c) data units
-    controlled_std: np.ndarray | None   # (N, D_c) or None
-    observed: np.ndarray            # (N, D_o) data units (for display)
-
-
-def process_noise(dt: float, q: float) -> np.ndarray:
-    """Discrete white-noise-acceleration covariance of (phase, phase velocity) over ``dt``."""
-    return q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
-
-
-def rollout_grid(phi: float, vel: float, n_samples: int | None, time_step: float | None,
-                  lookahead_s: float, cap: int) -> tuple[np.ndarray, np.ndarray]:
-    """Phases and times of a roll-out from ``phi`` at phase velocity ``vel`` (both filters):
-    ``n_samples`` evenly spaced in phase, or one sample every ``time_step`` s, at most ``cap``."""
-    start = min(max(phi + vel * max(lookahead_s, 0.0), 0.0), 1.0)
-    if (n_samples is None) == (time_step is None):
-        raise ValueError('give exactly one of n_samples or time_step')
-    if n_samples is not None:
-        n = int(n_samples)
-        if n < 1:
-            raise ValueError(f'n_samples must be >= 1, got {n_samples}')
-        if n > 1:
-            phases = np.arange(n) * ((1.0 - start) / (n - 1)) + start
-            phases[-1] = 1.0
-        else:
-            phases = np.array([start])
-        if vel > 0:
-            times = (phases - phi) * (1.0 / vel)
-        else:
-            times = np.full(n, np.inf)
-            times[phases == phi] = 0.0
-        return phases, times
-    if not (math.isfinite(time_step) and time_step > 0):
-        raise ValueError(f'time_step must be > 0, got {time_step}')
-    step = vel * time_step
-    n = cap if step <= 0 else min(cap, int(math.ceil((1.0 - start) / step - 1e-9)) + 1)
-    n = max(n, 1)
-    times = lookahead_s + time_step * np.arange(n)
-    phases = np.minimum(start + step * np.arange(n), 1.0)
-    return phases, times
+from .pause import PauseWatch
+from .rollout import Rollout, basis_groups, rollout_grid
+from .stillness import HeldSamples, RestRegions, arrive, replay_onset, rest_regions
+from .tempo import OnsetTempo, tempo_levels, tempo_step
 
 
 class BipFilter:
@@ -194,8 +73,8 @@ class BipFilter:
         self._n_c = self._ctl_w.size
         # DoFs grouped by identical basis, so each basis is evaluated once per phase:
         # (basis, columns among the observed/controlled DoFs, (k, B) weight indices).
-        self._obs_groups = _basis_groups(m, self._obs)     # indices into the observed weights
-        self._ctl_groups = _basis_groups(m, self._ctl)     # indices into the controlled weights
+        self._obs_groups = basis_groups(m, self._obs)     # indices into the observed weights
+        self._ctl_groups = basis_groups(m, self._ctl)     # indices into the controlled weights
         self._ctl_scale, self._ctl_offset = m.scale[self._ctl].copy(), m.offset[self._ctl].copy()
         self._obs_scale, self._obs_offset = m.scale[self._obs].copy(), m.offset[self._obs].copy()
         self._z_off = m.offset[self._obs].copy()
@@ -269,7 +148,7 @@ class BipFilter:
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
         self._tempo: OnsetTempo | None = None       # measuring the partner's tempo
-        # stopped in the reach (stillness.PauseWatch): phase held, velocity reported 0
+        # stopped in the reach (pause.PauseWatch): phase held, velocity reported 0
         self._pause = (PauseWatch(self._rest)
                        if self._rest.enabled and self.config.pause_hold else None)
         self._end_ref: np.ndarray | None = None     # the hand where it last moved, end rest
@@ -283,7 +162,7 @@ class BipFilter:
     @property
     def phase_velocity(self) -> float:
         """The phase velocity estimate; 0 while the filter waits for the hand to move
-        or holds a pause (:class:`bip_ros.core.stillness.PauseWatch`)."""
+        or holds a pause (:class:`bip_ros.core.pause.PauseWatch`)."""
         return 0.0 if self.waiting or self.paused else float(self._mu_a[1])
 
     @property
@@ -378,7 +257,7 @@ class BipFilter:
             self._end_ref = y.copy() if not self._end_still else self._end_ref
         self._update(y, arrived)
         if self._tempo is not None:
-            tempo_step(self, self._mu_a, y)      # the partner's own tempo (stillness.OnsetTempo)
+            tempo_step(self, self._mu_a, y)      # the partner's own tempo (tempo.OnsetTempo)
         if self._pause is not None:
             self._pause.updated(self.phase)
 
@@ -442,7 +321,7 @@ class BipFilter:
     def _end_score(self, y: np.ndarray) -> float:
         """Squared distance of ``y`` (data units) from the predicted hand at phase 1, whitened
         by its posterior covariance (observed weights) plus the observation noise
-        (:class:`bip_ros.core.stillness.PauseWatch`: has the partner arrived?)."""
+        (:class:`bip_ros.core.pause.PauseWatch`: has the partner arrived?)."""
         if self._obs_end is None:            # the basis rows at phase 1, as d h(1) / d a
             self._obs_end = np.zeros((self._obs.size, self._n_a))
             for basis, rows, widx in self._obs_groups:
@@ -563,18 +442,3 @@ class BipFilter:
 
 
 _LOG_2PI = math.log(2.0 * math.pi)
-
-
-def _basis_groups(model: BipModel, dofs: np.ndarray) -> list[tuple]:
-    """Group ``dofs`` by identical basis: ``(basis, columns, (k, B) weight indices)``.
-
-    Columns index ``dofs``; weight indices index the concatenated weights of ``dofs``.
-    """
-    groups: dict = {}
-    start = 0
-    for j, d in enumerate(dofs):
-        nb = model.bases[d].n_basis
-        groups.setdefault(model.bases[d], []).append((j, np.arange(start, start + nb)))
-        start += nb
-    return [(b, np.array([j for j, _ in items]), np.stack([ix for _, ix in items]))
-            for b, items in groups.items()]

@@ -14,7 +14,8 @@ from typing import Union
 from bip_ros.params import node_spec
 
 from .ebip import EnsembleBipFilter, EnsembleConfig
-from .filter import BipFilter, FilterConfig
+from .filter import BipFilter
+from .filter_config import FilterConfig
 from .model import BipModel
 
 __all__ = ['KINDS', 'AnyFilter', 'AnyConfig', 'MAX_UPDATE_INTERVAL_S', 'filter_config',

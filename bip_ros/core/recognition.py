@@ -75,7 +75,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .filter import BipFilter, FilterConfig
+from .filter import BipFilter
+from .filter_config import FilterConfig
 from .library import PrimitiveLibrary
 from .model import BipModel
 from .reach import ReachConfig, ReachLikelihood

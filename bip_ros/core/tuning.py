@@ -35,7 +35,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .filter import BipFilter, FilterConfig
+from .filter import BipFilter
+from .filter_config import FilterConfig
 from .model import BipModel, ModelError
 
 __all__ = ['TuningConfig', 'Candidate', 'observed_groups', 'make_folds', 'cross_validate',

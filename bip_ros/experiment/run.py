@@ -112,7 +112,7 @@ def core_policy_config(q: float, lag_features: bool | None = None):
     """The core path's ``BipPolicyConfig``: phase noise ``q``, rollouts capped at 300 points
     (``graph_runner.bip_node_params`` gives bip_node the same); ``lag_features`` switches lag
     compensation + feasibility (None: the graph's defaults)."""
-    from bip_ros.core.filter import FilterConfig
+    from bip_ros.core.filter_config import FilterConfig
     from bip_ros.sim.closed_loop import BipPolicyConfig
     feat = {} if lag_features is None else {'compensate_lag': lag_features,
                                             'feasible': lag_features}
@@ -187,7 +187,7 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
     say(f'  {len(lead_static)} static interactions with leading partners (fair comparison, '
         f'{timings["static tests, leading partners"]:.1f} s)')
 
-    from bip_ros.core.filter import resolve_phase_accel_noise
+    from bip_ros.core.filter_config import resolve_phase_accel_noise
     q = resolve_phase_accel_noise(model, DEFAULT_PHASE_ACCEL_NOISE if phase_accel_noise is None
                                   else phase_accel_noise)
     bip, pause = bip_scenarios(size, seed)

@@ -33,7 +33,8 @@ import numpy as np
 
 from bip_ros.params import MuscleSet, node_spec
 from bip_ros.core.feasible import ReachableSet
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.filters import start_intervals, update_interval
 from bip_ros.core.leadlag import LagModel, sample_led, sample_trajectory
 from bip_ros.core.interaction import Event, Interaction, InteractionConfig

@@ -8,7 +8,8 @@ import numpy as np
 from rclpy.parameter import Parameter
 
 from bip_ros import paths
-from bip_ros.core.filter import BipFilter, FilterConfig, resolve_phase_accel_noise
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig, resolve_phase_accel_noise
 from bip_ros.core.model import BipModel
 from bip_ros.experiment.graph_runner import bip_node_params
 from bip_ros.experiment.run import core_policy_config

@@ -8,7 +8,8 @@ import pytest
 
 from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
 from bip_ros.core.evaluation import evaluate_sequence
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.filters import KINDS, filter_config, filter_kind, make_filter
 from bip_ros.core.model import BipModel
 from bip_ros.core.synthetic import make_demos, sample_demo

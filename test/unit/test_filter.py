@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.model import BipModel
 
 from dense_ekf import DenseEkf

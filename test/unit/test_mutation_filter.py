@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from bip_ros.core.basis import GaussianBasis
-from bip_ros.core.filter import BipFilter, FilterConfig, process_noise
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig, process_noise
 from bip_ros.core.model import BipModel
 from bip_ros.core.synthetic import make_demos, sample_demo
 
@@ -343,7 +344,7 @@ def test_log_likelihood_of_a_single_observed_dof(demos):
     (0.37, 2.5, 2.5),
 ])
 def test_resolve_phase_accel_noise(model, model_q, override, expected):
-    from bip_ros.core.filter import resolve_phase_accel_noise
+    from bip_ros.core.filter_config import resolve_phase_accel_noise
     m = dataclasses.replace(model, phase_accel_noise=model_q)
     got = resolve_phase_accel_noise(m, override)
     assert got == expected and type(got) is float
@@ -392,7 +393,7 @@ def _known_phase_update(dense, y):
 @pytest.mark.parametrize('value', [1.0, 1.5, -0.1, -1e-300, float('nan'), float('inf'),
                                    float('-inf')])
 def test_bad_stillness_false_alarm_is_refused_with_its_message(model, value):
-    from bip_ros.core.filter import check_false_alarm
+    from bip_ros.core.filter_config import check_false_alarm
     message = f'filter config stillness_false_alarm must lie in [0, 1), got {value}'
     with pytest.raises(ValueError, match='^' + re.escape(message) + '$'):
         FilterConfig(stillness_false_alarm=value).validate()
@@ -404,7 +405,7 @@ def test_bad_stillness_false_alarm_is_refused_with_its_message(model, value):
 
 @pytest.mark.parametrize('value', [0.0, 1e-12, 0.5, 1.0 - 1e-12])
 def test_stillness_false_alarm_in_0_1_is_accepted(value):
-    from bip_ros.core.filter import check_false_alarm
+    from bip_ros.core.filter_config import check_false_alarm
     FilterConfig(stillness_false_alarm=value).validate()
     assert check_false_alarm(value) is None
 

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from bip_ros.core import tuning
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.metrics import checkpoint_counts
 from bip_ros.core.model import BipModel, ModelError
 from bip_ros.core.synthetic import make_demos

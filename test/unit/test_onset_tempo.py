@@ -1,4 +1,4 @@
-"""The partner's tempo from their own reach (``bip_ros.core.stillness.OnsetTempo``, issue 11
+"""The partner's tempo from their own reach (``bip_ros.core.tempo.OnsetTempo``, issue 11
 claim 2): the time from the motion onset to the prior's mid-reach distance gives the phase
 velocity, and ``BipFilter`` raises its phase velocity to it."""
 
@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.model import BipModel
-from bip_ros.core.stillness import (GRID, HeldSamples, OnsetTempo, RestRegions, StillnessTest,
-                                    tempo_levels)
+from bip_ros.core.stillness import GRID, HeldSamples, RestRegions, StillnessTest
+from bip_ros.core.tempo import OnsetTempo, tempo_levels
 
 RATE = 30.0
 REACH = (0.2, 0.5)                     # the prior's reach, phases

@@ -1,4 +1,4 @@
-"""The mid-reach pause rule (``bip_ros.core.stillness.PauseWatch``) and its hooks in both
+"""The mid-reach pause rule (``bip_ros.core.pause.PauseWatch``) and its hooks in both
 filters (issue 11): a partner who stops in the reach gets a held phase and a phase velocity
 of 0; the filters go on from the held state when the hand moves again."""
 
@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from bip_ros.core.ebip import EnsembleBipFilter, EnsembleConfig
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.model import BipModel
-from bip_ros.core.stillness import (GRID, PauseWatch, RestRegions, StillnessTest, rest_regions,
-                                    turning_points)
+from bip_ros.core.pause import PauseWatch, turning_points
+from bip_ros.core.stillness import GRID, RestRegions, StillnessTest, rest_regions
 from bip_ros.core.synthetic import make_demos
 
 RATE = 30.0

@@ -5,7 +5,7 @@ import pytest
 from scipy.special import logsumexp
 from scipy.stats import multivariate_normal
 
-from bip_ros.core.filter import FilterConfig
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.library import PrimitiveLibrary
 from bip_ros.core.model import BipModel
 from bip_ros.core.reach import ReachConfig, ReachLikelihood, end_point_prior

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from bip_ros.core.filter import FilterConfig
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.library import PrimitiveLibrary, load_library
 from bip_ros.core.model import BipModel, ModelError
 from bip_ros.core.recognition import KEEP_UP_PROBABILITY, RecognitionConfig, Recogniser

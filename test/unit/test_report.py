@@ -179,7 +179,7 @@ def test_policy_rejects_a_model_of_the_wrong_shape(sim):
 
 
 def test_dropouts_only_advance_the_filter(sim, model):
-    from bip_ros.core.filter import FilterConfig     # no still-hand hold: every sample counts
+    from bip_ros.core.filter_config import FilterConfig     # no still-hand hold: every sample counts
     pol = BipPolicy(model, sim.muscles, BipPolicyConfig(filter=FilterConfig(
         stillness_false_alarm=0.0)))
     hand = np.tile(Partner(_partner('none')[0].params, 'none', 'lead').params.rest_hand, (4, 1))

@@ -12,7 +12,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.stillness import (HeldSamples, StillnessTest, observation_scatter,
                                     rest_regions, stillness_threshold)

@@ -4,8 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from bip_ros.core.filter import (DEFAULT_PHASE_ACCEL_NOISE, BipFilter, FilterConfig,
-                                 resolve_phase_accel_noise)
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import (DEFAULT_PHASE_ACCEL_NOISE, FilterConfig,
+                                        resolve_phase_accel_noise)
 from bip_ros.core.model import BipModel, ModelError
 from bip_ros.core.synthetic import make_demos
 from bip_ros.core.tuning import TuningConfig, make_folds, observed_groups, train_tuned

@@ -3,7 +3,8 @@ phase-acceleration noise scales with (v / prior mean velocity)^2, floored."""
 import numpy as np
 import pytest
 
-from bip_ros.core.filter import BipFilter, FilterConfig
+from bip_ros.core.filter import BipFilter
+from bip_ros.core.filter_config import FilterConfig
 from bip_ros.core.model import BipModel
 from bip_ros.core.synthetic import make_demos
 
