@@ -73,7 +73,8 @@ bench: install
 # [mutmut]; writes out/mutation/report.txt (score per module, every survivor). Slow (~15 min on
 # 2 cores): not part of `make test`. Results are cached in out/mutation/mutants; rm -rf it for a
 # fresh run. One module: make mutation MUTANTS='bip_ros.io.bags.read.*'; MUTATION_JOBS: workers.
-MUTANTS ?= bip_ros.core.filter.* bip_ros.core.model.*validate__mutmut_* \
+MUTANTS ?= bip_ros.core.filter.* bip_ros.core.filter_config.* bip_ros.core.rollout.* \
+	bip_ros.core.model.*validate__mutmut_* \
 	bip_ros.core.model.*load__mutmut_* bip_ros.core.model.*from_parts__mutmut_* \
 	bip_ros.core.model.x_read_header__mutmut_* bip_ros.core.model.x_read_npz__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.* \
 	bip_ros.io.bags.read.* bip_ros.core.tuning.* $(MUTANTS_ORACLE) $(MUTANTS_STILLNESS)

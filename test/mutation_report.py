@@ -35,6 +35,10 @@ STILLNESS = ['bip_ros.core.stillness.*RestRegions*', 'bip_ros.core.stillness.*St
 # (module label, meta file under the mutants dir, fnmatch patterns of the mutant names counted).
 MODULES = [
     ('filter (core/filter.py)', 'bip_ros/core/filter.py.meta', ['bip_ros.core.filter.*']),
+    ('filter config (core/filter_config.py)', 'bip_ros/core/filter_config.py.meta',
+     ['bip_ros.core.filter_config.*']),
+    ('filter roll-out (core/rollout.py)', 'bip_ros/core/rollout.py.meta',
+     ['bip_ros.core.rollout.*']),
     ('model validation (core/model.py validate, load, from_parts, read_header, read_npz)',
      'bip_ros/core/model.py.meta',
      ['bip_ros.core.model.*validate__mutmut_*', 'bip_ros.core.model.*load__mutmut_*',
