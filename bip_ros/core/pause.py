@@ -38,6 +38,16 @@ quantile), a pause when that hypothesis is rejected. The level is large on purpo
 against the still test's 1e-3): a pause taken for an arrival makes the robot finish the
 handshake while the partner waits, an arrival taken for a pause only makes it wait until the
 deadline below, so the rule leans to pauses.
+
+Off by default (``FilterConfig.pause_hold`` / ``EnsembleConfig.pause_hold``). On, it meets
+the mid-reach pause targets of ``bench/temporal.py`` (the phase velocity 0 during 1-4 s
+pauses, end-phase error 0.002, RMSE 1.0-1.1x the known-phase oracle, against 0.25 of the
+prior and up to 1.6x with it off) and the handwritten set is unchanged, but on the report's
+full protocol (no pauses at all) it starts 42 pauses in 17 of the 48 moving interactions,
+while the hand slows into its arrival (end scores 8.7-22 against 7.81), and in 2 slow ones
+that arrival stays a pause past the interaction's end: the phase is held at 0.28-0.29 and
+the robot never completes the handshake (claim 2's slow spread 0.014 -> 0.043). Telling a
+slow arrival from a mid-reach stop by more than the hand's position is the open problem.
 """
 from __future__ import annotations
 

@@ -131,8 +131,8 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
-def test_pause_hold_is_on_by_default_and_off_when_asked(model):
-    assert FilterConfig().pause_hold and EnsembleConfig().pause_hold
+def test_pause_hold_is_off_by_default_and_on_when_asked(model):
+    assert not FilterConfig().pause_hold and not EnsembleConfig().pause_hold
     for on in (False, True):
         for filt in (BipFilter(model, FilterConfig(initial_phase=0.3, pause_hold=on)),
                      EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16,
@@ -255,7 +255,8 @@ def test_a_straight_reach_has_no_turning_point_between_its_rests(model):
 def test_both_filters_follow_a_partial_observation_through_its_turning_point(stroke):
     """The prior mean stroke at the prior's pace, filtered with the rule on: never paused."""
     v0 = stroke.phase_velocity_mean
-    for filt in (BipFilter(stroke), EnsembleBipFilter(stroke, EnsembleConfig(ensemble_size=64))):
+    for filt in (BipFilter(stroke, FilterConfig(pause_hold=True)),
+                 EnsembleBipFilter(stroke, EnsembleConfig(ensemble_size=64, pause_hold=True))):
         assert filt._pause is not None
         n = int(1.0 / v0 * RATE)
         for k in range(n):
