@@ -76,13 +76,17 @@ bench: install
 MUTANTS ?= bip_ros.core.filter.* bip_ros.core.model.*validate__mutmut_* \
 	bip_ros.core.model.*load__mutmut_* bip_ros.core.model.*from_parts__mutmut_* \
 	bip_ros.core.model.x_read_header__mutmut_* bip_ros.core.model.x_read_npz__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.* \
-	bip_ros.io.bags.read.* bip_ros.core.tuning.* $(MUTANTS_ORACLE) $(MUTANTS_STILLNESS)
+	bip_ros.io.bags.read.* bip_ros.core.tuning.* $(MUTANTS_ORACLE) $(MUTANTS_STILLNESS) \
+	$(MUTANTS_PAUSE) $(MUTANTS_TEMPO)
 MUTANTS_ORACLE = bip_ros.core.evaluation.*KnownPhaseOracle* \
 	bip_ros.core.evaluation.x_true_phase_linear__mutmut_* bip_ros.core.evaluation.x_oracle_sequence__mutmut_*
 MUTANTS_STILLNESS = bip_ros.core.stillness.*RestRegions* bip_ros.core.stillness.*StillnessTest* \
 	bip_ros.core.stillness.*HeldSamples* \
 	$(foreach f,rest_regions replay_onset arrive stillness_threshold arrival_threshold \
 	observation_scatter final_spread prior_observed_mean,bip_ros.core.stillness.x_$(f)__mutmut_*)
+MUTANTS_PAUSE = bip_ros.core.stillness.*PauseWatch* bip_ros.core.stillness.x_turning_points__mutmut_*
+MUTANTS_TEMPO = bip_ros.core.stillness.*OnsetTempo* bip_ros.core.stillness.x_tempo_levels__mutmut_* \
+	bip_ros.core.stillness.x_tempo_step__mutmut_* bip_ros.core.stillness.x__d2__mutmut_*
 MUTATION_JOBS ?= 1
 mutation: $(VENV)/.deps
 	$(PY) -m pip install -q -r requirements-mutation.txt

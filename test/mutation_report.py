@@ -31,6 +31,9 @@ STILLNESS = ['bip_ros.core.stillness.*RestRegions*', 'bip_ros.core.stillness.*St
                  'rest_regions', 'replay_onset', 'arrive', 'stillness_threshold',
                  'arrival_threshold', 'observation_scatter', 'final_spread',
                  'prior_observed_mean'))]
+PAUSE = ['bip_ros.core.stillness.*PauseWatch*', 'bip_ros.core.stillness.x_turning_points__mutmut_*']
+TEMPO = ['bip_ros.core.stillness.*OnsetTempo*', 'bip_ros.core.stillness.x_tempo_levels__mutmut_*',
+         'bip_ros.core.stillness.x_tempo_step__mutmut_*', 'bip_ros.core.stillness.x__d2__mutmut_*']
 
 # (module label, meta file under the mutants dir, fnmatch patterns of the mutant names counted).
 MODULES = [
@@ -49,6 +52,10 @@ MODULES = [
      'oracle_sequence)', 'bip_ros/core/evaluation.py.meta', ORACLE),
     ('still-hand rules (core/stillness.py but PauseWatch)', 'bip_ros/core/stillness.py.meta',
      STILLNESS),
+    ('pause rule (core/stillness.py PauseWatch, turning_points)', 'bip_ros/core/stillness.py.meta',
+     PAUSE),
+    ('onset tempo (core/stillness.py OnsetTempo, tempo_levels, tempo_step, _d2)',
+     'bip_ros/core/stillness.py.meta', TEMPO),
 ]
 
 # mutmut's exit-code meaning (mutmut/stats.py); anything else is "suspicious".
