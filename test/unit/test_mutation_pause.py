@@ -57,6 +57,13 @@ def test_turning_points_by_hand():
     np.testing.assert_array_equal(got, [[0, 0], [1, 1], [1, 0], [1, 1], [0, 1], [1, 1], [0, 0]])
 
 
+def test_turning_points_of_an_unsigned_integer_table_are_those_of_its_values():
+    # a hand tabulated in unsigned integer units (pixels): a fall is a fall, not a wrap-around
+    hand = np.array([[3], [5], [4], [4], [2], [6]], dtype=np.uint16)
+    np.testing.assert_array_equal(turning_points(hand)[:, 0], [0, 1, 1, 1, 1, 0])
+    np.testing.assert_array_equal(turning_points(hand), turning_points(hand.astype(float)))
+
+
 def test_turning_points_match_the_slow_reference():
     rng = np.random.default_rng(3)
     hand = rng.integers(0, 3, size=(40, 3)).astype(float)       # many ties and reversals
