@@ -78,9 +78,9 @@ class EnsembleConfig:
     stillness_false_alarm: float = field(default_factory=lambda: default_stillness_false_alarm())
     # hold the phase while the hand is stopped in the reach (pause.PauseWatch; a stop
     # where the posterior predicts the reach's end is an arrival, not a pause, and one the
-    # prior's own observed hand makes while the interaction goes on is no pause either);
-    # off by default: the report's slow partners' arrivals are taken for pauses (pause.py)
-    pause_hold: bool = False
+    # prior's own observed hand makes while the interaction goes on is no pause either,
+    # nor a still hand whose last move was already slower than the filter's pace)
+    pause_hold: bool = True
     onset_tempo: bool = True              # as FilterConfig.onset_tempo (tempo.OnsetTempo)
 
     def validate(self) -> None:

@@ -12,7 +12,8 @@ the reach? It builds on the still-hand test and the rest regions of
   not turn (every observed DoF) between the phases the filter has had since, widened by its
   phase std
   (:func:`turning_points`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
-  observed movement stands still at its turning points while the interaction goes on): the
+  observed movement stands still at its turning points while the interaction goes on), and
+  the hand's last move went at the filter's pace (:meth:`PauseWatch.at_pace`, below): the
   partner is not where the filter's pace puts them but where they were, so they have
   stopped. The filter
   then holds the phase and reports a phase velocity of 0 (an explicit stopped mode: the
@@ -25,6 +26,21 @@ the reach? It builds on the still-hand test and the rest regions of
   would have ended) is taken for an arrival, when the hand stopped, short of where the
   prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
   pace from the stop (from the time-out if that is already over); no pause after that.
+
+A stop or a slowing? A partner who stops in the reach stops from the pace the filter has
+followed them at; a partner who arrives decelerates into the end of the reach (a bell-shaped
+speed profile), and a slow one creeps the last centimetres at less than the still test's
+threshold per few samples, while the filter, which expects the prior's mid-reach speed at
+its phase, calls every such spell a pause. The hand's last move (from where it had moved
+before to where it last moved: a step of at least the still threshold, over the time the
+hand took for it) is compared with the prior mean hand's move between the filter's phases at
+those two observations, with the still test itself (the same whitened distance and
+threshold: the difference of two independent noisy observations against the difference of
+two prior positions). Equal within the test, the hand was moving at the filter's pace until
+it stood still: a stop, a pause. Different, the hand was already off the filter's pace,
+slowing into its arrival or slower than the filter: no pause (the filter's updates and the
+end rule follow it). A hand whose last move was within the test of the pace and which then
+stands still is held as before; no new level is involved.
 
 Pause or arrival? A hand that stops short of where the *prior* ends may have arrived: a
 partner faster than the filter (the phase lags the stop) or one whose reach ends elsewhere
@@ -98,6 +114,7 @@ class PauseWatch:
         self.arrived = False                    # ... so the partner arrived: no more pauses
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
+        self._step: tuple[np.ndarray, float] | None = None  # the hand's last move, its phases
         self._jump = 0.0                        # phase moved by the filter's updates since
         self._before: float | None = None       # the phase given to the last observe
         self.since = 0.0                        # filter time the last pause began
@@ -121,7 +138,10 @@ class PauseWatch:
         self._before = phase
         if self._ref is None or rest.test.moved(y, self._ref):
             ended = t - self.since if self.paused else 0.0
-            self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
+            y = np.array(y, dtype=float)
+            if self._ref is not None:
+                self._step = (y - self._ref, self._ref_phase)
+            self._ref, self._ref_phase, self.paused = y, phase, False
             self._jump = 0.0
             return ended
         if self.paused and t >= deadline:
@@ -131,10 +151,24 @@ class PauseWatch:
             # where the partner is (a lagging filter catching up is no still hand)
             paced = phase - self._jump
             ahead = self._ref + (rest.prior_hand(paced) - rest.prior_hand(self._ref_phase))
-            if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
+            if (rest.test.moved(y, ahead) and self.at_pace()
+                    and not self.prior_still(phase, phase_std)
                     and end_score(y) > self.arrival):
                 self.paused, self.since = True, t
         return 0.0
+
+    def at_pace(self) -> bool:
+        """Did the hand's last move go at the filter's pace? True when the step from where
+        the hand had moved before to where it last moved is within the still test of the
+        prior mean hand's step between the filter's phases at those two observations (module
+        docstring: a stop from the pace is a pause, a hand already slowing is not), or when
+        no step is known yet (the rule leans to pauses)."""
+        if self._step is None:
+            return True
+        step, phase0 = self._step
+        rest = self.rest
+        prior = rest.prior_hand(self._ref_phase) - rest.prior_hand(phase0)
+        return not rest.test.moved(step, prior)
 
     def updated(self, phase: float) -> None:
         """The filter's phase after its update with the observation just given to

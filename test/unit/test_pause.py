@@ -131,8 +131,8 @@ def test_filter_holds_the_phase_while_the_hand_is_stopped_in_the_reach(model, wh
     assert filt._t_end == pytest.approx(t_end + filt.time - t0, abs=1e-9)   # moved by the pause
 
 
-def test_pause_hold_is_off_by_default_and_on_when_asked(model):
-    assert not FilterConfig().pause_hold and not EnsembleConfig().pause_hold
+def test_pause_hold_is_on_by_default_and_off_when_asked(model):
+    assert FilterConfig().pause_hold and EnsembleConfig().pause_hold
     for on in (False, True):
         for filt in (BipFilter(model, FilterConfig(initial_phase=0.3, pause_hold=on)),
                      EnsembleBipFilter(model, EnsembleConfig(initial_phase=0.3, ensemble_size=16,
@@ -273,6 +273,33 @@ def test_the_filters_own_corrections_are_not_the_partners_pace():
     assert w.observe(0.03, np.array([2.0]), 0.351, _far_end) == 0.0 and not w.paused
     w.updated(0.351)
     assert w.observe(0.2, np.array([2.0]), 0.5, _far_end) == 0.0 and w.paused  # predicted
+
+
+def test_a_stop_from_the_filters_pace_is_a_pause():
+    """The hand's last move went as the prior at the filter's phases has it (1.2 against
+    1.2): the still hand that follows is a stop in the reach."""
+    w = PauseWatch(_regions())
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.observe(0.1, np.array([3.2]), 0.32, _far_end)          # moved 1.2, the prior 1.2
+    assert w.at_pace()
+    assert w.observe(0.2, np.array([3.2]), 0.45, _far_end) == 0.0 and w.paused
+
+
+def test_a_hand_already_slower_than_the_filters_pace_is_no_pause():
+    """A hand that moved 1.2 while the prior at the filter's phases moved 3 (squared
+    difference 3.24 against the still test's 1) was already slowing, an arrival or a partner
+    slower than the filter: still after it, it is not held as a pause."""
+    w = PauseWatch(_regions())
+    w.observe(0.0, np.array([2.0]), 0.2, _far_end)
+    w.observe(0.3, np.array([3.2]), 0.5, _far_end)
+    assert not w.at_pace()
+    for k in range(1, 4):
+        w.observe(0.3 + 0.1 * k, np.array([3.2]), 0.5 + 0.1 * k, _far_end)
+        assert not w.paused
+    w.observe(0.8, np.array([4.4]), 0.62, _far_end)         # moved again at pace (1.2, 1.2)
+    assert w.at_pace()
+    w.observe(0.9, np.array([4.4]), 0.75, _far_end)
+    assert w.paused
 
 
 def test_no_pause_before_the_onset_phase():

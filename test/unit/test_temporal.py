@@ -93,8 +93,8 @@ def second_partner(world):
 
 @pytest.mark.parametrize('value', [1.0, 4.0])
 def test_mid_reach_pause_of_the_second_partner_stops_the_phase(world, second_partner, value):
-    """Pause targets (issue 11) with the pause rule on (``pause_hold``, off by default,
-    bip_ros.core.pause says why): velocity
+    """Pause targets (issue 11) with the pause rule as it ships (``pause_hold``, on by
+    default): velocity
     < 10 % of the prior during the pause, end-phase error <= 0.05, RMSE at every checkpoint
     within 1.3 x the known-phase oracle (per recording, EKF)."""
     model, sim, policies, people = second_partner
@@ -104,8 +104,7 @@ def test_mid_reach_pause_of_the_second_partner_stops_the_phase(world, second_par
     for d in datas:
         tp = true_phase(sc, d.shape[0])
         oracle.append(score_replay(model, d, tp, 'oracle', sc.pause_window()))
-        for method, opts in (('ekf', {'pause_hold': True}),
-                             ('ebip', {'ensemble_size': 64, 'pause_hold': True})):
+        for method, opts in (('ekf', {}), ('ebip', {'ensemble_size': 64})):
             s = score_replay(model, d, tp, method, sc.pause_window(), filter_options=opts)
             assert s['velocity_frac'] < 0.1, method
             assert s['phase_error_end'] <= 0.05, method
