@@ -146,7 +146,8 @@ class PauseWatch:
             return ended
         if self.paused and t >= deadline:
             self.paused, self.timed_out, self.arrived = False, True, True
-        elif not (self.paused or self.arrived) and rest.onset_phase <= phase < rest.rest_phase:
+        elif (not (self.paused or self.arrived)
+              and rest.onset_phase <= phase < rest.rest_phase - BAND_Z * phase_std):
             # at the filter's pace: its prediction since, not its updates' corrections of
             # where the partner is (a lagging filter catching up is no still hand)
             paced = phase - self._jump
