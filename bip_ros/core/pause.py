@@ -2,10 +2,11 @@
 the reach? It builds on the still-hand test and the rest regions of
 :mod:`bip_ros.core.stillness` (``threshold`` below is that test's):
 
-* **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
-  partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
-  hand, from the phase the filter had then to the phase its predictions have carried it to
-  since (the moves of its updates, corrections of where the partner is, not counted:
+* **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase`` by more
+  than ``BAND_Z`` of the filter's phase stds), the partner's hand is still (within
+  ``threshold`` of where it last moved) while the prior mean hand, from the phase the
+  filter had then to the phase its predictions have carried it to since (the moves of its
+  updates, corrections of where the partner is, not counted:
   :meth:`PauseWatch.updated`), has moved away from it by more than ``threshold``, the hand
   is not where the filter expects the reach to end
   (:func:`bip_ros.core.stillness.arrival_threshold`), and the prior's own observed hand does
@@ -55,15 +56,17 @@ against the still test's 1e-3): a pause taken for an arrival makes the robot fin
 handshake while the partner waits, an arrival taken for a pause only makes it wait until the
 deadline below, so the rule leans to pauses.
 
-Off by default (``FilterConfig.pause_hold`` / ``EnsembleConfig.pause_hold``). On, it meets
-the mid-reach pause targets of ``bench/temporal.py`` (the phase velocity 0 during 1-4 s
-pauses, end-phase error 0.002, RMSE 1.0-1.1x the known-phase oracle, against 0.25 of the
-prior and up to 1.6x with it off) and the handwritten set is unchanged, but on the report's
-full protocol (no pauses at all) it starts 42 pauses in 17 of the 48 moving interactions,
-while the hand slows into its arrival (end scores 8.7-22 against 7.81), and in 2 slow ones
-that arrival stays a pause past the interaction's end: the phase is held at 0.28-0.29 and
-the robot never completes the handshake (claim 2's slow spread 0.014 -> 0.043). Telling a
-slow arrival from a mid-reach stop by more than the hand's position is the open problem.
+On by default (``FilterConfig.pause_hold`` / ``EnsembleConfig.pause_hold``; off by asking).
+With the pace test, and no pause where the filter's phase band (``BAND_Z`` phase stds) reaches
+``rest_phase`` (there the end rule decides), the report's full protocol (partners who never
+pause) starts 15 pauses in 12 of its 48 moving interactions (42 in 17 without the pace
+test), all short (the hand moves on), and no interaction is left held: every one ends at a
+phase of 0.993 or more (2 slow ones stayed held at 0.28-0.29 before). ``bench/temporal.py``:
+mid-reach pauses of 1-4 s give a lowest phase velocity of 0.00 (EKF) / 0.08 (eBIP) of the
+prior and an end-phase error of 0.002 (0.25 / 0.33 and up to 0.013 with the rule off); the
+speed cells are those of the rule off within 0.4 % of RMSE. Claim 2 of the report
+(``bench/velocity_spread.py --full``) holds: velocity std fast 0.0535 / normal 0.0192 /
+slow 0.0147 (0.0140 with the rule off).
 """
 from __future__ import annotations
 
@@ -199,4 +202,5 @@ class PauseWatch:
 
 BAND_Z = 1.959963984540054
 """Half-width, in phase standard deviations, of the band :meth:`PauseWatch.prior_still`
-searches: the two-sided ``ARRIVAL_LEVEL`` normal quantile."""
+searches, and of the margin below ``rest_phase`` a pause must start in: the two-sided
+``ARRIVAL_LEVEL`` normal quantile."""

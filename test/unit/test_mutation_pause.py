@@ -169,14 +169,15 @@ def test_the_paced_phase_is_the_phase_less_the_updates_moves():
     w.updated(0.34)
     # at 0.36: paced 0.31, 1.1 from 0.2
     assert w.observe(0.3, Y, 0.36, far) == 0.0 and w.paused
-    # the hand moves: the updates' moves are forgotten
-    w.observe(0.4, np.array([5.0]), 0.36, far)
+    # the hand moves, at the filter's pace (1.6 from 0.2 to 0.36): the updates' moves
+    # are forgotten
+    w.observe(0.4, np.array([3.6]), 0.36, far)
     w.updated(0.46)
-    assert w.observe(0.5, np.array([5.0]), 0.46, far) == 0.0 and not w.paused
+    assert w.observe(0.5, np.array([3.6]), 0.46, far) == 0.0 and not w.paused
     w.updated(0.46)
-    assert w.observe(0.6, np.array([5.0]), 0.5, far) == 0.0 and not w.paused   # paced 0.4
+    assert w.observe(0.6, np.array([3.6]), 0.5, far) == 0.0 and not w.paused   # paced 0.4
     w.updated(0.5)
-    assert w.observe(0.7, np.array([5.0]), 0.58, far) == 0.0 and w.paused      # paced 0.48
+    assert w.observe(0.7, np.array([3.6]), 0.58, far) == 0.0 and w.paused      # paced 0.48
 
 
 def test_without_a_deadline_a_pause_never_times_out():

@@ -308,3 +308,13 @@ def test_no_pause_before_the_onset_phase():
     w.observe(0.0, np.array([2.0]), 0.2, _far_end)
     w.observe(0.2, np.array([2.0]), 0.35, _far_end)     # the prior moved 1.5, but before 0.4
     assert not w.paused
+
+
+def test_no_pause_where_the_phase_band_reaches_the_end_rest():
+    """At phase 0.35 with rest_phase 0.4, a phase std of 0.03 (band 0.35 + 1.96 x 0.03 =
+    0.41) may already be in the end rest: the end rule's, no pause; 0.01 is not."""
+    for std, paused in ((0.03, False), (0.01, True)):
+        w = PauseWatch(_regions(rest_phase=0.4))
+        w.observe(0.0, np.array([2.0]), 0.2, _far_end, phase_std=std)
+        w.observe(0.2, np.array([2.0]), 0.35, _far_end, phase_std=std)
+        assert w.paused is paused
