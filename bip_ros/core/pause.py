@@ -2,17 +2,19 @@
 the reach? It builds on the still-hand test and the rest regions of
 :mod:`bip_ros.core.stillness` (``threshold`` below is that test's):
 
-* **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase``), the
-  partner's hand is still (within ``threshold`` of where it last moved) while the prior mean
-  hand, from the phase the filter had then to the phase its predictions have carried it to
-  since (the moves of its updates, corrections of where the partner is, not counted:
+* **pause** (:class:`PauseWatch`): in the reach (past the onset, before ``rest_phase`` by more
+  than ``BAND_Z`` of the filter's phase stds), the partner's hand is still (within
+  ``threshold`` of where it last moved) while the prior mean hand, from the phase the
+  filter had then to the phase its predictions have carried it to since (the moves of its
+  updates, corrections of where the partner is, not counted:
   :meth:`PauseWatch.updated`), has moved away from it by more than ``threshold``, the hand
   is not where the filter expects the reach to end
   (:func:`bip_ros.core.stillness.arrival_threshold`), and the prior's own observed hand does
   not turn (every observed DoF) between the phases the filter has had since, widened by its
   phase std
   (:func:`turning_points`, :meth:`PauseWatch.prior_still`: an observed DoF of a partially
-  observed movement stands still at its turning points while the interaction goes on): the
+  observed movement stands still at its turning points while the interaction goes on), and
+  the hand's last move went at the filter's pace (:meth:`PauseWatch.at_pace`, below): the
   partner is not where the filter's pace puts them but where they were, so they have
   stopped. The filter
   then holds the phase and reports a phase velocity of 0 (an explicit stopped mode: the
@@ -25,6 +27,21 @@ the reach? It builds on the still-hand test and the rest regions of
   would have ended) is taken for an arrival, when the hand stopped, short of where the
   prior's reach ends: the phase goes to ``rest_phase`` and the end rest finishes at the mean
   pace from the stop (from the time-out if that is already over); no pause after that.
+
+A stop or a slowing? A partner who stops in the reach stops from the pace the filter has
+followed them at; a partner who arrives decelerates into the end of the reach (a bell-shaped
+speed profile), and a slow one creeps the last centimetres at less than the still test's
+threshold per few samples, while the filter, which expects the prior's mid-reach speed at
+its phase, calls every such spell a pause. The hand's last move (from where it had moved
+before to where it last moved: a step of at least the still threshold, over the time the
+hand took for it) is compared with the prior mean hand's move between the filter's phases at
+those two observations, with the still test itself (the same whitened distance and
+threshold: the difference of two independent noisy observations against the difference of
+two prior positions). Equal within the test, the hand was moving at the filter's pace until
+it stood still: a stop, a pause. Different, the hand was already off the filter's pace,
+slowing into its arrival or slower than the filter: no pause (the filter's updates and the
+end rule follow it). A hand whose last move was within the test of the pace and which then
+stands still is held as before; no new level is involved.
 
 Pause or arrival? A hand that stops short of where the *prior* ends may have arrived: a
 partner faster than the filter (the phase lags the stop) or one whose reach ends elsewhere
@@ -39,15 +56,17 @@ against the still test's 1e-3): a pause taken for an arrival makes the robot fin
 handshake while the partner waits, an arrival taken for a pause only makes it wait until the
 deadline below, so the rule leans to pauses.
 
-Off by default (``FilterConfig.pause_hold`` / ``EnsembleConfig.pause_hold``). On, it meets
-the mid-reach pause targets of ``bench/temporal.py`` (the phase velocity 0 during 1-4 s
-pauses, end-phase error 0.002, RMSE 1.0-1.1x the known-phase oracle, against 0.25 of the
-prior and up to 1.6x with it off) and the handwritten set is unchanged, but on the report's
-full protocol (no pauses at all) it starts 42 pauses in 17 of the 48 moving interactions,
-while the hand slows into its arrival (end scores 8.7-22 against 7.81), and in 2 slow ones
-that arrival stays a pause past the interaction's end: the phase is held at 0.28-0.29 and
-the robot never completes the handshake (claim 2's slow spread 0.014 -> 0.043). Telling a
-slow arrival from a mid-reach stop by more than the hand's position is the open problem.
+On by default (``FilterConfig.pause_hold`` / ``EnsembleConfig.pause_hold``; off by asking).
+With the pace test, and no pause where the filter's phase band (``BAND_Z`` phase stds) reaches
+``rest_phase`` (there the end rule decides), the report's full protocol (partners who never
+pause) starts 15 pauses in 12 of its 48 moving interactions (42 in 17 without the pace
+test), all short (the hand moves on), and no interaction is left held: every one ends at a
+phase of 0.993 or more (2 slow ones stayed held at 0.28-0.29 before). ``bench/temporal.py``:
+mid-reach pauses of 1-4 s give a lowest phase velocity of 0.00 (EKF) / 0.08 (eBIP) of the
+prior and an end-phase error of 0.002 (0.25 / 0.33 and up to 0.013 with the rule off); the
+speed cells are those of the rule off within 0.4 % of RMSE. Claim 2 of the report
+(``bench/velocity_spread.py --full``) holds: velocity std fast 0.0535 / normal 0.0192 /
+slow 0.0147 (0.0140 with the rule off).
 """
 from __future__ import annotations
 
@@ -98,6 +117,7 @@ class PauseWatch:
         self.arrived = False                    # ... so the partner arrived: no more pauses
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
+        self._step: tuple[np.ndarray, float] | None = None  # the hand's last move, its phases
         self._jump = 0.0                        # phase moved by the filter's updates since
         self._before: float | None = None       # the phase given to the last observe
         self.since = 0.0                        # filter time the last pause began
@@ -121,20 +141,38 @@ class PauseWatch:
         self._before = phase
         if self._ref is None or rest.test.moved(y, self._ref):
             ended = t - self.since if self.paused else 0.0
-            self._ref, self._ref_phase, self.paused = np.array(y, dtype=float), phase, False
+            y = np.array(y, dtype=float)
+            if self._ref is not None:
+                self._step = (y - self._ref, self._ref_phase)
+            self._ref, self._ref_phase, self.paused = y, phase, False
             self._jump = 0.0
             return ended
         if self.paused and t >= deadline:
             self.paused, self.timed_out, self.arrived = False, True, True
-        elif not (self.paused or self.arrived) and rest.onset_phase <= phase < rest.rest_phase:
+        elif (not (self.paused or self.arrived)
+              and rest.onset_phase <= phase < rest.rest_phase - BAND_Z * phase_std):
             # at the filter's pace: its prediction since, not its updates' corrections of
             # where the partner is (a lagging filter catching up is no still hand)
             paced = phase - self._jump
             ahead = self._ref + (rest.prior_hand(paced) - rest.prior_hand(self._ref_phase))
-            if (rest.test.moved(y, ahead) and not self.prior_still(phase, phase_std)
+            if (rest.test.moved(y, ahead) and self.at_pace()
+                    and not self.prior_still(phase, phase_std)
                     and end_score(y) > self.arrival):
                 self.paused, self.since = True, t
         return 0.0
+
+    def at_pace(self) -> bool:
+        """Did the hand's last move go at the filter's pace? True when the step from where
+        the hand had moved before to where it last moved is within the still test of the
+        prior mean hand's step between the filter's phases at those two observations (module
+        docstring: a stop from the pace is a pause, a hand already slowing is not), or when
+        no step is known yet (the rule leans to pauses)."""
+        if self._step is None:
+            return True
+        step, phase0 = self._step
+        rest = self.rest
+        prior = rest.prior_hand(self._ref_phase) - rest.prior_hand(phase0)
+        return not rest.test.moved(step, prior)
 
     def updated(self, phase: float) -> None:
         """The filter's phase after its update with the observation just given to
@@ -164,4 +202,5 @@ class PauseWatch:
 
 BAND_Z = 1.959963984540054
 """Half-width, in phase standard deviations, of the band :meth:`PauseWatch.prior_still`
-searches: the two-sided ``ARRIVAL_LEVEL`` normal quantile."""
+searches, and of the margin below ``rest_phase`` a pause must start in: the two-sided
+``ARRIVAL_LEVEL`` normal quantile."""
