@@ -2,7 +2,7 @@
 """Temporal sweep: EKF, eBIP and the known-phase oracle against partner speed, pauses and a
 still partner (bip_ros.experiment.temporal). Prints the table, writes out/temporal/temporal.png.
 
-    python bench/temporal.py [--quick] [--seed 0] [--people 2] [--pause-hold] [--out out/temporal]
+    python bench/temporal.py [--quick] [--seed 0] [--people 2] [--no-pause-hold] [--out out/temporal]
 
 The full sweep is 16 cells x 24 recordings (about 4 CPU minutes); --quick is 8 cells x 6.
 """
@@ -23,9 +23,9 @@ def main() -> None:
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--people', type=int, default=None, help='new participants per trajectory')
     ap.add_argument('--ensemble-size', type=int, default=None, help='eBIP members')
-    ap.add_argument('--pause-hold', action='store_true',
-                    help='switch the mid-reach pause rule (pause.PauseWatch) on in both '
-                         'filters (off by default: bip_ros.core.pause says why)')
+    ap.add_argument('--no-pause-hold', action='store_true',
+                    help='switch the mid-reach pause rule (pause.PauseWatch, on by default) '
+                         'off in both filters')
     ap.add_argument('--out', default='out/temporal')
     args = ap.parse_args()
     cfg = SweepConfig.quick(args.seed) if args.quick else SweepConfig(seed=args.seed)
@@ -34,8 +34,8 @@ def main() -> None:
     if args.ensemble_size is not None:
         cfg = SweepConfig(**{**cfg.__dict__,
                              'filter_options': {'ebip': {'ensemble_size': args.ensemble_size}}})
-    if args.pause_hold:
-        opts = {k: {**cfg.filter_options.get(k, {}), 'pause_hold': True} for k in cfg.filters}
+    if args.no_pause_hold:
+        opts = {k: {**cfg.filter_options.get(k, {}), 'pause_hold': False} for k in cfg.filters}
         cfg = SweepConfig(**{**cfg.__dict__, 'filter_options': opts})
     t0 = time.perf_counter()
     rows = temporal_sweep(cfg, progress=lambda name: print(f'  {name} ...', file=sys.stderr))

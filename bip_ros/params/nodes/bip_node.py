@@ -79,8 +79,11 @@ SPEC = NodeSpec('bip_node', MUSCLE_PARAMS + (
       'test (chi-square on the demonstrations\' fit residual) takes a still hand for a moving '
       'one. The phase is held until the hand has moved, the wait then aligned with the '
       "demonstrations' rest before their reach; once the hand rests after the reach the "
-      "phase ends no later than the demonstrations' mean duration after the onset "
-      '(bip_ros.core.stillness). 0: the constant-velocity model everywhere', '', 0.0, 0.5,
+      "phase ends no later than the demonstrations' mean duration after the onset; a hand "
+      "that stops in the reach from the filter's pace, where the demonstrations' does not "
+      '(nor where this reach ends), holds the phase until it moves again '
+      '(bip_ros.core.stillness, bip_ros.core.pause). 0: the constant-velocity model '
+      'everywhere', '', 0.0, 0.5,
       read_only=True),
     P('measurement_noise_scale', 'float', 1.0, "scales the model's observation noise (1: the "
       "model's, chosen by cross-validation at training)", '', 1e-6, 1e6, dynamic=True),
