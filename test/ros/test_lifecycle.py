@@ -249,7 +249,10 @@ def test_bip_node_is_driven_from_outside(tmp_path):
         # ~/start with no hand: starts, then the tracking timeout ends it (core rules)
         res = bip._srv_start(Trigger.Request(), Trigger.Response())
         assert res.success and bip.active
-        assert spin(ex, 3.0, until=lambda: not bip.active and active[-1] is False)
+        # wait for the interaction's own True and False, not the False of the activation
+        # (the start and its tracking timeout can come within the same millisecond)
+        assert spin(ex, 3.0, until=lambda: not bip.active and True in active
+                    and active[-1] is False)
         assert bip.interaction.last_event.reason.value == 'tracking timeout'
         assert True in active and bip.interactions == 1
         assert bip.trigger_deactivate() == SUCCESS and lc_state(bip) == 'inactive'
