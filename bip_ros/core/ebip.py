@@ -44,7 +44,7 @@ from scipy.linalg.blas import dgemm
 
 from bip_ros.params import node_spec
 
-from .filter_config import (check_false_alarm, default_stillness_false_alarm, process_noise,
+from .filter_config import (check_shared_fields, default_stillness_false_alarm, process_noise,
                             resolve_phase_accel_noise)
 from .model import BipModel
 from .pause import PauseWatch
@@ -84,21 +84,7 @@ class EnsembleConfig:
     onset_tempo: bool = True              # as FilterConfig.onset_tempo (tempo.OnsetTempo)
 
     def validate(self) -> None:
-        q = self.phase_accel_noise
-        if q is not None and not math.isfinite(q):
-            raise ValueError(f'ensemble config phase_accel_noise must be finite, got {q}')
-        check_false_alarm(self.stillness_false_alarm)
-        for name in ('measurement_noise_scale', 'min_phase_velocity', 'jitter'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f'ensemble config {name} must be a finite number >= 0, got {v}')
-        if self.measurement_noise_scale <= 0:
-            raise ValueError('ensemble config measurement_noise_scale must be > 0')
-        if not 0.0 <= self.initial_phase <= 1.0:
-            raise ValueError(f'ensemble config initial_phase must lie in [0, 1], got '
-                             f'{self.initial_phase}')
-        if int(self.max_rollout_samples) < 2:
-            raise ValueError('ensemble config max_rollout_samples must be >= 2')
+        check_shared_fields(self, 'ensemble config', ('jitter',))
         if int(self.ensemble_size) < 2:
             raise ValueError(f'ensemble_size must be >= 2, got {self.ensemble_size}')
         if self.form not in FORMS:

@@ -15,6 +15,7 @@ from bip_ros.params import node_spec
 from .model import BipModel
 
 __all__ = ['FilterConfig', 'default_stillness_false_alarm', 'check_false_alarm',
+           'check_shared_fields',
            'DEFAULT_PHASE_ACCEL_NOISE', 'resolve_phase_accel_noise', 'process_noise']
 
 
@@ -49,25 +50,32 @@ class FilterConfig:
     onset_tempo: bool = True
 
     def validate(self) -> None:
-        q = self.phase_accel_noise
-        if q is not None and not math.isfinite(q):
-            raise ValueError(f'filter config phase_accel_noise must be finite, got {q}')
-        check_false_alarm(self.stillness_false_alarm)
-        for name in ('measurement_noise_scale', 'min_phase_velocity'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f'filter config {name} must be a finite number >= 0, got {v}')
-        if self.measurement_noise_scale <= 0:
-            raise ValueError('filter config measurement_noise_scale must be > 0')
-        if not 0.0 <= self.initial_phase <= 1.0:
-            raise ValueError(f'filter config initial_phase must lie in [0, 1], got {self.initial_phase}')
+        check_shared_fields(self, 'filter config')
         f = self.velocity_noise_floor
         if f is not None and not (math.isfinite(f) and f > 0):
             raise ValueError(f'filter config velocity_noise_floor must be > 0 or None, got {f}')
         if int(self.pending_limit) < 1:
             raise ValueError('filter config pending_limit must be >= 1')
-        if int(self.max_rollout_samples) < 2:
-            raise ValueError('filter config max_rollout_samples must be >= 2')
+
+
+def check_shared_fields(cfg, label: str, non_negative: tuple[str, ...] = ()) -> None:
+    """The checks of the fields both filter configs have (``FilterConfig`` and
+    ``ebip.EnsembleConfig``); ``label`` names the config in the error, ``non_negative`` its
+    own fields that must be finite and >= 0 as well."""
+    q = cfg.phase_accel_noise
+    if q is not None and not math.isfinite(q):
+        raise ValueError(f'{label} phase_accel_noise must be finite, got {q}')
+    check_false_alarm(cfg.stillness_false_alarm)
+    for name in ('measurement_noise_scale', 'min_phase_velocity') + non_negative:
+        v = getattr(cfg, name)
+        if not (math.isfinite(v) and v >= 0):
+            raise ValueError(f'{label} {name} must be a finite number >= 0, got {v}')
+    if cfg.measurement_noise_scale <= 0:
+        raise ValueError(f'{label} measurement_noise_scale must be > 0')
+    if not 0.0 <= cfg.initial_phase <= 1.0:
+        raise ValueError(f'{label} initial_phase must lie in [0, 1], got {cfg.initial_phase}')
+    if int(cfg.max_rollout_samples) < 2:
+        raise ValueError(f'{label} max_rollout_samples must be >= 2')
 
 
 def default_stillness_false_alarm() -> float:

@@ -239,3 +239,19 @@ def test_cli_train_records_the_filter_and_evaluate_uses_it(tmp_path):
                      '--json', str(out), '--quiet'] + extra) == 0
         report = json.loads(out.read_text())
         assert report['filter'] == kind and np.isfinite(report['aggregate']['rmse_50'])
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('phase_accel_noise', float('inf'), 'ensemble config phase_accel_noise must be finite'),
+    ('jitter', -0.1, 'ensemble config jitter must be a finite number >= 0, got -0.1'),
+    ('min_phase_velocity', float('nan'), 'ensemble config min_phase_velocity must be a finite'),
+    ('measurement_noise_scale', 0.0, 'ensemble config measurement_noise_scale must be > 0'),
+    ('initial_phase', 1.5, 'ensemble config initial_phase must lie in [0, 1], got 1.5'),
+    ('max_rollout_samples', 1, 'ensemble config max_rollout_samples must be >= 2'),
+    ('ensemble_size', 1, 'ensemble_size must be >= 2, got 1')])
+def test_ensemble_config_refuses_bad_values_by_name(field, value, message):
+    """The checks both configs share (filter_config.check_shared_fields) name this one."""
+    with pytest.raises(ValueError) as exc:
+        EnsembleConfig(**{field: value}).validate()
+    assert message in str(exc.value)
+    EnsembleConfig().validate()
