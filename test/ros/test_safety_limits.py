@@ -172,14 +172,20 @@ def test_sim_plant_vents_to_rest_when_the_valve_commands_stop(make_rig):
     r = make_rig(plant)
     pub = r.node.create_publisher(JointState, '/pam/valve_command', COMMAND_QOS)
     t_last = [None]
-    # valves at max for 1.5 s (200 Hz), as a driver holding max does
-    end = time.monotonic() + 1.5
-    while time.monotonic() < end:
+    # valves at max (200 Hz), as a driver holding max does, for 1.5 s and until every muscle
+    # is within 30 kPa of max: a CPU stall slows plant time (its step is capped at 50 ms)
+    # and may drop a burst as a flood, so the fill is waited for, not timed
+    start = time.monotonic()
+    full = False
+    while not full and time.monotonic() - start < 10.0:
         pub.publish(joint_state(m.names, m.max_pa, sec_to_stamp(now_sec(r.node))))
         r.ex.spin_once(timeout_sec=0.005)
+        full = (time.monotonic() - start >= 1.5
+                and np.all(plant.plant.true_pressure > m.max_pa - 30e3))
     r.spin(0.02)
     assert plant.commands_received > 50
-    assert np.all(plant.plant.true_pressure > m.max_pa - 30e3)
+    assert full, plant.plant.true_pressure
+    vents_before = plant.watchdog.timeouts      # a stall in the fill may have vented once
     seen = [plant.commands_received]
     t_last[0] = plant.plant.time            # the driver dies here: no command after this
     samples = []
@@ -195,7 +201,7 @@ def test_sim_plant_vents_to_rest_when_the_valve_commands_stop(make_rig):
     print(f'\nsim_plant: valve commands stopped at max -> within 15 kPa of rest after '
           f'{took:.3f} s of plant time (command_timeout_s {plant.command_timeout_s:g})')
     assert took <= 0.5
-    assert plant.watchdog.timeouts == 1 and plant.watchdog.timed_out
+    assert plant.watchdog.timeouts == vents_before + 1 and plant.watchdog.timed_out
     level, text, vals = plant._diag()
     assert level == Diagnostics.WARN and 'vented to rest' in text
-    assert vals['watchdog_vents'] == 1
+    assert vals['watchdog_vents'] == vents_before + 1
