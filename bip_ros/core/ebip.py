@@ -40,12 +40,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import solve_triangular
 from scipy.linalg.blas import dgemm
 
 from bip_ros.params import node_spec
 
-from .filter_config import (check_shared_fields, default_stillness_false_alarm, process_noise,
-                            resolve_phase_accel_noise)
+from .filter_config import (check_shared_fields, default_stillness_false_alarm,
+                            innovation_log_likelihood, process_noise, resolve_phase_accel_noise)
 from .model import BipModel
 from .pause import PauseWatch
 from .rollout import Rollout, basis_groups, rollout_grid
@@ -173,6 +174,7 @@ class EnsembleBipFilter:
         self._clip()
         self.n_updates = 0
         self.time = 0.0
+        self._innovation: tuple[np.ndarray, np.ndarray] | None = None   # (z - h, S), last
 
     def _draw_weights(self, rng: np.random.Generator) -> np.ndarray:
         m, E = self.model, self._E
@@ -225,6 +227,17 @@ class EnsembleBipFilter:
     def paused(self) -> bool:
         """Is the partner stopped in the reach (phase held)?"""
         return self._pause is not None and self._pause.paused
+
+    @property
+    def last_log_likelihood(self) -> float:
+        """log N(z; h, S) of the last update's observation (0.0 before the first), ``h`` and
+        ``S`` the mean and covariance of the members' predicted observations plus the
+        observation noise (the ensemble's predictive density), computed when asked."""
+        if self._innovation is None:
+            return 0.0
+        e, S = self._innovation
+        L = np.linalg.cholesky(S)
+        return innovation_log_likelihood((solve_triangular(L, e, lower=True), L))
 
     @property
     def phase_std(self) -> float:
@@ -327,6 +340,7 @@ class EnsembleBipFilter:
         h_mean = h.mean(axis=0)
         Yd = h - h_mean                                           # (E, D_o)
         S = Yd.T @ Yd / (E - 1) + np.diag(self._R_diag)
+        self._innovation = (z - h_mean, S)
         if self.config.form == 'perturbed':
             eps = self._rng.standard_normal(Yd.shape) * np.sqrt(self._R_diag)
             innov = (z + eps) - h                                 # each member's own innovation

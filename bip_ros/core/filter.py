@@ -48,7 +48,8 @@ import numpy as np
 from scipy.linalg.blas import dgemm
 from scipy.linalg.lapack import dpotrf, dtrtri
 
-from .filter_config import FilterConfig, process_noise, resolve_phase_accel_noise
+from .filter_config import (FilterConfig, innovation_log_likelihood, process_noise,
+                            resolve_phase_accel_noise)
 from .model import BipModel
 from .pause import PauseWatch
 from .rollout import Rollout, basis_groups, rollout_grid
@@ -89,6 +90,8 @@ class BipFilter:
         self._R = np.diag(self._R_diag)
         self.phase_accel_noise = resolve_phase_accel_noise(m, self.config.phase_accel_noise)
         self._pending_limit = int(self.config.pending_limit)
+        # the stacked low-rank columns, one row each (pages touched only as they fill)
+        self._pending = np.empty((self._pending_limit + self._obs.size, self._n_c))
         self._H = np.zeros((self._obs.size, self._n_a))
         self._q_dt, self._q = None, None
         self._obs_end = None                 # d h(1) / d a (_end_score)
@@ -139,11 +142,10 @@ class BipFilter:
         self._blocks = []
         for _, _, widx in self._ctl_groups:
             self._blocks.append(cc[widx[:, :, None], widx[:, None, :]].copy())
-        self._pending: list[np.ndarray] = []
         self._pending_cols = 0
         self.n_updates = 0
         self.time = 0.0
-        self.last_log_likelihood = 0.0
+        self._innovation: tuple[np.ndarray, np.ndarray] | None = None   # (r, L), last update
         # waiting for the partner's hand to move (bip_ros.core.stillness): phase held
         self.waiting = self._rest.enabled and self._rest.onset_phase > self._mu_a[0]
         self._held = HeldSamples(self._rest.test) if self.waiting else None
@@ -169,6 +171,12 @@ class BipFilter:
     def paused(self) -> bool:
         """Is the partner stopped in the reach (phase held)?"""
         return self._pause is not None and self._pause.paused
+
+    @property
+    def last_log_likelihood(self) -> float:
+        """log N(z; h, S) of the last update's observation (0.0 before the first): from its
+        whitened innovation ``r = L^-1 (z - h)`` and ``S = L L'``, computed when asked."""
+        return innovation_log_likelihood(self._innovation)
 
     @property
     def phase_std(self) -> float:
@@ -289,8 +297,7 @@ class BipFilter:
         X = PHt @ Linv.T
         r = Linv @ (z - h)                   # whitened innovation
         self._mu += X @ r
-        self.last_log_likelihood = -0.5 * float(r @ r) - float(np.log(np.diag(L)).sum()) \
-            - 0.5 * r.shape[0] * _LOG_2PI
+        self._innovation = (r, L)
         Xa, Xc = X[:n_a], X[n_a:]
         if self.config.joseph:
             Ka = Xa @ Linv
@@ -306,8 +313,9 @@ class BipFilter:
             if self.n_updates % 64 == 0:
                 P = self._P_aa
                 P[...] = 0.5 * (P + P.T)
-        self._pending.append(Xc)
-        self._pending_cols += Xc.shape[1]
+        k = self._pending_cols
+        self._pending_cols = k + Xc.shape[1]
+        self._pending[k:self._pending_cols] = Xc.T
         if self._pending_cols >= self._pending_limit:
             self._fold_pending()
         self._clip()
@@ -366,18 +374,17 @@ class BipFilter:
         self._fold_pending()
 
     def _fold_pending(self) -> None:
-        if not self._pending:
+        if not self._pending_cols:
             return
-        V = np.concatenate(self._pending, axis=1) if len(self._pending) > 1 else self._pending[0]
+        V = self._pending[:self._pending_cols].T          # (n_c, K): the columns V
         for blocks, (_, _, widx) in zip(self._blocks, self._ctl_groups):
             Vg = V[widx]                                   # (k, B, K)
-            blocks -= np.einsum('kbi,kci->kbc', Vg, Vg)
+            blocks -= Vg @ Vg.transpose(0, 2, 1)
             blocks += blocks.transpose(0, 2, 1)
             blocks *= 0.5
         if self._P_cc is not None:
             self._P_cc -= V @ V.T
             self._P_cc = 0.5 * (self._P_cc + self._P_cc.T)
-        self._pending.clear()
         self._pending_cols = 0
 
     # ------------------------------------------------------------------ prediction
@@ -413,32 +420,37 @@ class BipFilter:
             Phi = cache.get(basis)
             if Phi is None:
                 Phi = cache[basis] = basis.values(phases)        # (n, B)
+            # the data-unit scale on the (B, k) weights, not on the (n, k) roll-out
             if len(self._ctl_groups) == 1:
-                ctl = Phi @ self._ctl_w_mat(widx)                 # columns already in order
+                ctl = Phi @ (self._ctl_w_mat(widx) * self._ctl_scale)   # columns in order
             else:
-                ctl[:, cols] = Phi @ self._mu_c[widx].T           # (n, B) @ (B, k)
+                ctl[:, cols] = Phi @ (self._mu_c[widx].T * self._ctl_scale[cols])
             if with_std:
                 var = np.einsum('nb,kbc,nc->nk', Phi, self._blocks[g], Phi, optimize=True)
                 std[:, cols] = np.sqrt(np.maximum(var, 0.0))
-        w_obs = self._mu_a[2:]
+        ctl += self._ctl_offset
+        if with_std:
+            std *= self._ctl_scale
+        w_obs = self._mu_a[2:].copy()         # the observed roll-out, when asked (display)
+        return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std,
+                       observed=lambda: self._observed_rollout(phases, w_obs, cache))
+
+    def _observed_rollout(self, phases: np.ndarray, w_obs: np.ndarray,
+                          cache: dict) -> np.ndarray:
+        """The predicted observed DoFs (data units) at ``phases`` under weights ``w_obs``;
+        ``cache``: basis matrices at ``phases`` already computed, by basis."""
         if len(self._obs_groups) == 1:
             basis, _, widx = self._obs_groups[0]
             Phi = cache.get(basis)
-            obs = (Phi if Phi is not None else basis.values(phases)) @ w_obs[widx].T
+            obs = (Phi if Phi is not None else basis.values(phases)) @ (w_obs[widx].T
+                                                                       * self._obs_scale)
         else:
-            obs = np.empty((n, self._obs.size))
+            obs = np.empty((phases.shape[0], self._obs.size))
             for basis, cols, widx in self._obs_groups:
                 Phi = cache.get(basis)
                 if Phi is None:
                     Phi = cache[basis] = basis.values(phases)
-                obs[:, cols] = Phi @ w_obs[widx].T
-        ctl *= self._ctl_scale
-        ctl += self._ctl_offset
-        obs *= self._obs_scale
+                obs[:, cols] = Phi @ (w_obs[widx].T * self._obs_scale[cols])
         obs += self._obs_offset
-        if with_std:
-            std *= self._ctl_scale
-        return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
+        return obs
 
-
-_LOG_2PI = math.log(2.0 * math.pi)

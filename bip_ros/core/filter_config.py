@@ -1,7 +1,8 @@
 """The run-time knobs of the BIP EKF (:class:`FilterConfig`, not part of the model), their
 validation and defaults, and the phase process noise both filters run
 (:func:`resolve_phase_accel_noise`, :func:`process_noise`; :mod:`bip_ros.core.filter`,
-:mod:`bip_ros.core.ebip`).
+:mod:`bip_ros.core.ebip`), and the predictive log-likelihood both report
+(:func:`innovation_log_likelihood`).
 """
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ from .model import BipModel
 
 __all__ = ['FilterConfig', 'default_stillness_false_alarm', 'check_false_alarm',
            'check_shared_fields',
-           'DEFAULT_PHASE_ACCEL_NOISE', 'resolve_phase_accel_noise', 'process_noise']
+           'DEFAULT_PHASE_ACCEL_NOISE', 'resolve_phase_accel_noise', 'process_noise',
+           'innovation_log_likelihood']
 
 
 @dataclass
@@ -103,3 +105,16 @@ def resolve_phase_accel_noise(model: BipModel, override: float | None = None) ->
 def process_noise(dt: float, q: float) -> np.ndarray:
     """Discrete white-noise-acceleration covariance of (phase, phase velocity) over ``dt``."""
     return q * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+
+
+def innovation_log_likelihood(innovation: tuple[np.ndarray, np.ndarray] | None) -> float:
+    """log N(z; h, S) of an update's observation from ``(r, L)``: its whitened innovation
+    ``r = L^-1 (z - h)`` and the Cholesky factor ``L`` of ``S = L L'``; 0.0 for None (no
+    update yet). The filters keep ``(r, L)`` and compute this only when asked."""
+    if innovation is None:
+        return 0.0
+    r, L = innovation
+    return -0.5 * float(r @ r) - float(np.log(np.diag(L)).sum()) - 0.5 * r.shape[0] * _LOG_2PI
+
+
+_LOG_2PI = math.log(2.0 * math.pi)

@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -14,15 +14,43 @@ from .model import BipModel
 __all__ = ['Rollout', 'rollout_grid', 'basis_groups']
 
 
-@dataclass
 class Rollout:
-    """A predicted trajectory from the current phase to 1."""
+    """A predicted trajectory from the current phase to 1.
 
-    phases: np.ndarray              # (N,)
-    times: np.ndarray               # (N,) s from now (inf where the phase velocity is 0)
-    controlled: np.ndarray          # (N, D_c) data units
-    controlled_std: np.ndarray | None   # (N, D_c) or None
-    observed: np.ndarray            # (N, D_o) data units (for display)
+    ``observed`` (the predicted hand, for display) may be given as a function that computes
+    it: it then runs on first access (a node that publishes only the controlled DoFs never
+    pays for it)."""
+
+    __slots__ = ('phases', 'times', 'controlled', 'controlled_std', '_observed')
+
+    def __init__(self, phases: np.ndarray, times: np.ndarray, controlled: np.ndarray,
+                 controlled_std: np.ndarray | None,
+                 observed: np.ndarray | Callable[[], np.ndarray]) -> None:
+        self.phases = phases                    # (N,)
+        self.times = times                      # (N,) s from now (inf where velocity is 0)
+        self.controlled = controlled            # (N, D_c) data units
+        self.controlled_std = controlled_std    # (N, D_c) or None
+        self._observed = observed               # (N, D_o) data units, or its function
+
+    @property
+    def observed(self) -> np.ndarray:
+        """(N, D_o) data units: the predicted observed DoFs (the partner's hand)."""
+        if callable(self._observed):
+            self._observed = self._observed()
+        return self._observed
+
+    def replace(self, **changes) -> 'Rollout':
+        """A copy with the named fields replaced (as :func:`dataclasses.replace`)."""
+        fields = {'phases': self.phases, 'times': self.times, 'controlled': self.controlled,
+                  'controlled_std': self.controlled_std, 'observed': self._observed}
+        unknown = set(changes) - set(fields)
+        if unknown:
+            raise TypeError(f'Rollout has no field(s) {sorted(unknown)}')
+        return Rollout(**{**fields, **changes})
+
+    def __repr__(self) -> str:
+        return (f'Rollout({self.phases.shape[0]} samples, phase {self.phases[0]:.3f}..'
+                f'{self.phases[-1]:.3f}, {self.controlled.shape[1]} controlled DoFs)')
 
 
 def rollout_grid(phi: float, vel: float, n_samples: int | None, time_step: float | None,

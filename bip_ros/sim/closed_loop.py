@@ -27,7 +27,7 @@ predicted trajectory, and the interaction's start/end ``events``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -264,7 +264,7 @@ class BipPolicy:
         f, cfg = self.filter, self.config
         r = f.rollout(time_step=cfg.trajectory_step_s, lookahead_s=cfg.lookahead_s)
         if cfg.feasible:
-            r = replace(r, controlled=self.shaper(t, r.times, r.controlled)[0])
+            r = r.replace(controlled=self.shaper(t, r.times, r.controlled)[0])
         self._traj = (t, r.times, r.controlled)
         keep = cfg.record_trajectories
         self.history.steps.append(InferenceStep(

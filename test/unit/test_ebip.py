@@ -69,6 +69,30 @@ def test_square_root_update_is_the_kalman_update_for_an_exact_prior_ensemble(syn
 
 
 @pytest.mark.parametrize('form', ['sqrt', 'perturbed'])
+def test_log_likelihood_is_the_kalman_one_for_an_exact_prior_ensemble(synthetic, form):
+    """The ensemble's predictive log-likelihood, log N(z; mean h, S) with S the members'
+    predicted-observation spread plus the noise, is the EKF's at every update when the
+    ensemble carries the prior exactly (linear-Gaussian case); 0.0 before the first and after
+    a reset. The perturbed form's members are not exact after its first update: only that
+    one is compared."""
+    model, _, y = synthetic
+    lin = linear_model(model)
+    ekf = make_filter(lin, 'ekf', **LINEAR)
+    en = make_filter(lin, 'ebip', ensemble_size=200, seed=1, form=form, **LINEAR)
+    en.set_members(weights_exact_prior(lin, en))
+    assert en.last_log_likelihood == 0.0 and type(en.last_log_likelihood) is float
+    got = []
+    for k in range(20 if form == 'sqrt' else 1):
+        for f in (ekf, en):
+            f.assimilate(y[k, :2], 0.0 if k == 0 else 1.0 / RATE)
+        assert en.last_log_likelihood == pytest.approx(ekf.last_log_likelihood, abs=1e-7)
+        got.append(en.last_log_likelihood)
+    assert len(set(got)) == len(got)
+    en.reset()
+    assert en.last_log_likelihood == 0.0
+
+
+@pytest.mark.parametrize('form', ['sqrt', 'perturbed'])
 def test_large_ensemble_agrees_with_ekf_within_sampling_error(synthetic, form):
     """E = 2000 members drawn from the prior: posterior mean within half a posterior std of
     the EKF (rms over weights; sampling error ~ 10 / sqrt(E) std here), posterior std and the

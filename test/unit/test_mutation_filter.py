@@ -156,13 +156,13 @@ def test_pending_columns_are_counted_and_folded_at_the_limit(model, demos):
     y, _ = sample_demo(60, np.array([1.0, 1.0]), demos[1], np.random.default_rng(4))
     for k in range(30):
         filt.assimilate(y[k, :2], 1.0 / RATE)
-        assert filt._pending_cols == sum(v.shape[1] for v in filt._pending)
+        assert filt._pending_cols == 2 * (filt.n_updates % 4)    # 2 observed DoFs an update
         assert filt._pending_cols < 8
     filt.fold()
-    assert filt._pending_cols == 0 and not filt._pending
+    assert filt._pending_cols == 0
     filt.assimilate(y[30, :2], 1.0 / RATE)
     filt.reset()
-    assert filt._pending_cols == 0 and not filt._pending
+    assert filt._pending_cols == 0
 
 
 def test_rollout_without_std_has_none(model):
