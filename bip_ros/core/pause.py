@@ -101,9 +101,10 @@ class PauseWatch:
 
     Fed every observation after the onset (:meth:`observe`); :attr:`paused` says whether the
     filter holds the phase now. Only the hand where it last moved and the filter's phase then
-    are kept, so a step costs two table look-ups and two whitened distances (and, when the
-    hand is still away from the filter's pace, the filter's ``end_score``: one ``D_o x D_o``
-    solve).
+    are kept (with, from the first still step after a move, the hand less the prior's there
+    and :meth:`at_pace` of that move), so a still step costs one table look-up and two
+    whitened distances (and, when the hand is still away from the filter's pace, the
+    turning-point gate and the filter's ``end_score``: one ``D_o x D_o`` solve).
     """
 
     def __init__(self, rest: RestRegions) -> None:
@@ -118,6 +119,9 @@ class PauseWatch:
         self._ref: np.ndarray | None = None     # the hand where it last moved
         self._ref_phase = 0.0                   # the filter's phase then
         self._step: tuple[np.ndarray, float] | None = None  # the hand's last move, its phases
+        # of the last move, fixed until the next, computed at the first still step after it:
+        self._ref_off: np.ndarray | None = None  # _ref less the prior hand at _ref_phase
+        self._paced: bool | None = None         # at_pace()
         self._jump = 0.0                        # phase moved by the filter's updates since
         self._before: float | None = None       # the phase given to the last observe
         self.since = 0.0                        # filter time the last pause began
@@ -145,6 +149,7 @@ class PauseWatch:
             if self._ref is not None:
                 self._step = (y - self._ref, self._ref_phase)
             self._ref, self._ref_phase, self.paused = y, phase, False
+            self._ref_off = self._paced = None
             self._jump = 0.0
             return ended
         if self.paused and t >= deadline:
@@ -153,9 +158,10 @@ class PauseWatch:
               and rest.onset_phase <= phase < rest.rest_phase - BAND_Z * phase_std):
             # at the filter's pace: its prediction since, not its updates' corrections of
             # where the partner is (a lagging filter catching up is no still hand)
-            paced = phase - self._jump
-            ahead = self._ref + (rest.prior_hand(paced) - rest.prior_hand(self._ref_phase))
-            if (rest.test.moved(y, ahead) and self.at_pace()
+            if self._ref_off is None:
+                self._ref_off = self._ref - rest.prior_hand(self._ref_phase)
+            ahead = self._ref_off + rest.prior_hand(phase - self._jump)
+            if (rest.test.moved(y, ahead) and self._at_pace_since_move()
                     and not self.prior_still(phase, phase_std)
                     and end_score(y) > self.arrival):
                 self.paused, self.since = True, t
@@ -173,6 +179,12 @@ class PauseWatch:
         rest = self.rest
         prior = rest.prior_hand(self._ref_phase) - rest.prior_hand(phase0)
         return not rest.test.moved(step, prior)
+
+    def _at_pace_since_move(self) -> bool:
+        """:meth:`at_pace`, computed once per move of the hand."""
+        if self._paced is None:
+            self._paced = self.at_pace()
+        return self._paced
 
     def updated(self, phase: float) -> None:
         """The filter's phase after its update with the observation just given to
