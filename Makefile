@@ -78,7 +78,7 @@ MUTANTS ?= bip_ros.core.filter.* bip_ros.core.filter_config.* bip_ros.core.rollo
 	bip_ros.core.model.*load__mutmut_* bip_ros.core.model.*from_parts__mutmut_* \
 	bip_ros.core.model.x_read_header__mutmut_* bip_ros.core.model.x_read_npz__mutmut_* bip_ros.control.limits.* bip_ros.control.watchdog.* \
 	bip_ros.io.bags.read.* bip_ros.core.tuning.* $(MUTANTS_ORACLE) $(MUTANTS_STILLNESS) \
-	$(MUTANTS_PAUSE) $(MUTANTS_TEMPO)
+	$(MUTANTS_PAUSE) $(MUTANTS_TEMPO) $(MUTANTS_RULES)
 MUTANTS_ORACLE = bip_ros.core.evaluation.*KnownPhaseOracle* \
 	bip_ros.core.evaluation.x_true_phase_linear__mutmut_* bip_ros.core.evaluation.x_oracle_sequence__mutmut_*
 MUTANTS_STILLNESS = bip_ros.core.stillness.*RestRegions* bip_ros.core.stillness.*StillnessTest* \
@@ -88,6 +88,7 @@ MUTANTS_STILLNESS = bip_ros.core.stillness.*RestRegions* bip_ros.core.stillness.
 MUTANTS_PAUSE = bip_ros.core.pause.*PauseWatch* bip_ros.core.pause.x_turning_points__mutmut_*
 MUTANTS_TEMPO = bip_ros.core.tempo.*OnsetTempo* bip_ros.core.tempo.x_tempo_levels__mutmut_* \
 	bip_ros.core.tempo.x_tempo_step__mutmut_* bip_ros.core.tempo.x__d2__mutmut_*
+MUTANTS_RULES = bip_ros.core.rules.*
 MUTATION_JOBS ?= 1
 mutation: $(VENV)/.deps
 	$(PY) -m pip install -q -r requirements-mutation.txt

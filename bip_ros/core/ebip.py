@@ -50,8 +50,9 @@ from .filter_config import (check_shared_fields, default_stillness_false_alarm,
 from .model import BipModel
 from .pause import PauseWatch
 from .rollout import Rollout, basis_groups, rollout_grid
-from .stillness import HeldSamples, arrive, replay_onset, rest_regions
-from .tempo import OnsetTempo, tempo_levels, tempo_step
+from .rules import checked_observation, update_with_rules
+from .stillness import HeldSamples, replay_onset, rest_regions
+from .tempo import OnsetTempo, tempo_levels
 
 __all__ = ['EnsembleConfig', 'EnsembleBipFilter', 'DEFAULT_ENSEMBLE_SIZE']
 
@@ -300,35 +301,9 @@ class EnsembleBipFilter:
         return h
 
     def update(self, y_obs: np.ndarray) -> None:
-        """Ensemble update with the observed DoFs (data units, model's observed order)."""
-        y = np.asarray(y_obs, dtype=float).reshape(-1)
-        if y.shape[0] != self._z_off.shape[0]:
-            raise ValueError(f'expected {self._z_off.shape[0]} observed values, got {y.shape[0]}')
-        if not np.isfinite(y).all():
-            raise ValueError('observation contains NaN or inf')
-        arrived = False
-        if self.waiting:
-            if not self._held.moved(self.time, y):
-                return                       # kept for the onset (stillness.HeldSamples)
-            self._tempo = OnsetTempo.start(self._tempo_levels, self._rest.test.inv_var,
-                                           self._held, self.time, y)
-            self._start_at_onset()
-        elif self._pause is not None:
-            self._t_end += self._pause.observe(self.time, y, float(self._mu[0]),
-                                               self._end_score, self._t_end, self.phase_std)
-            if self._pause.timed_out:        # at rest_phase: this hand must not pull it back
-                arrive(self, self._mu, y)
-                arrived = True
-            elif self._pause.paused:
-                return                       # stopped in the reach: nothing to learn
-        if self._mu[0] >= self._rest.rest_phase:
-            self._end_still = self._rest.still_since(y, self._end_ref)
-            self._end_ref = y.copy() if not self._end_still else self._end_ref
-        self._update(y, arrived)
-        if self._tempo is not None:
-            tempo_step(self, self._mu, y)        # the partner's own tempo (tempo.OnsetTempo)
-        if self._pause is not None:
-            self._pause.updated(self.phase)
+        """Ensemble update with the observed DoFs (data units, model's observed order),
+        inside the temporal rules (:func:`bip_ros.core.rules.update_with_rules`)."""
+        update_with_rules(self, self._mu, checked_observation(y_obs, self._z_off.shape[0]))
 
     def _update(self, y: np.ndarray, at_start: bool) -> None:
         """The ensemble update with a checked observation; ``at_start``: every member's
