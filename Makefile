@@ -93,7 +93,7 @@ MUTATION_JOBS ?= 1
 mutation: $(VENV)/.deps
 	$(PY) -m pip install -q -r requirements-mutation.txt
 	mkdir -p out/mutation
-	nice -n 19 $(VENV)/bin/mutmut run --max-children $(MUTATION_JOBS) $(foreach m,$(MUTANTS),'$(m)') \
+	BIP_ROS_SHARE=$(CURDIR) nice -n 19 $(VENV)/bin/mutmut run --max-children $(MUTATION_JOBS) $(foreach m,$(MUTANTS),'$(m)') \
 		> out/mutation/run.log 2>&1 || (tail -c 3000 out/mutation/run.log; exit 1)
 	$(PY) test/mutation_report.py out/mutation/mutants out/mutation/report.txt
 

@@ -17,7 +17,6 @@ with this many interactions per speed even for a filter that followed every part
 speed exactly (Gaussian draws with the partner std column): what the protocol can test.
 """
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -28,18 +27,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bip_ros.experiment.report import analyse  # noqa: E402
 from bip_ros.experiment.run import run_experiment  # noqa: E402
 from bip_ros.experiment.settings import FULL, MOVING, QUICK  # noqa: E402
-
-
-def _with_defaults(**defaults) -> None:
-    """Every FilterConfig built from here on has these defaults (the report's core loop
-    builds its own config, run.run_bip_core)."""
-    from bip_ros.core import filter as filt
-    from bip_ros.core import filter_config
-    base = filter_config.FilterConfig
-    fields = [(k, type(v), dataclasses.field(default=v)) for k, v in defaults.items()]
-    # its home module (later imports of it) and BipFilter's default config
-    filter_config.FilterConfig = filt.FilterConfig = dataclasses.make_dataclass(
-        'FilterConfig', fields, bases=(base,))
 
 
 def ordering_chance(stds: list[float], n: int, draws: int = 100_000, seed: int = 0) -> float:
@@ -82,14 +69,13 @@ def main() -> None:
                     help="FilterConfig.onset_tempo off (the partner's own tempo)")
     ap.add_argument('--per-item', action='store_true', help='one line per interaction')
     args = ap.parse_args()
-    defaults = {}
+    defaults = {}                       # FilterConfig fields of the report's core path
     if args.velocity_noise_floor is not None:
         defaults['velocity_noise_floor'] = args.velocity_noise_floor
     if args.no_onset_tempo:
         defaults['onset_tempo'] = False
-    if defaults:
-        _with_defaults(**defaults)
-    exp = run_experiment(FULL if args.full else QUICK, args.seed, None)
+    exp = run_experiment(FULL if args.full else QUICK, args.seed, None,
+                         filter_overrides=defaults)
     a = analyse(exp)
     rows = spread_rows(exp, a)
     print('| speed | n | v mean | v std (claim 2) | partner std | slope / ideal | corr | '

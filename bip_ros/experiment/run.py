@@ -108,25 +108,30 @@ def bip_scenarios(size: ProtocolSize, seed: int) -> tuple[list, list]:
     return bip, pause
 
 
-def core_policy_config(q: float, lag_features: bool | None = None):
+def core_policy_config(q: float, lag_features: bool | None = None,
+                       filter_overrides: dict | None = None):
     """The core path's ``BipPolicyConfig``: phase noise ``q``, rollouts capped at 300 points
     (``graph_runner.bip_node_params`` gives bip_node the same); ``lag_features`` switches lag
-    compensation + feasibility (None: the graph's defaults)."""
+    compensation + feasibility (None: the graph's defaults); ``filter_overrides``: other
+    ``FilterConfig`` fields (benchmarks of a filter setting, e.g. ``bench/velocity_spread.py``)."""
     from bip_ros.core.filter_config import FilterConfig
     from bip_ros.sim.closed_loop import BipPolicyConfig
     feat = {} if lag_features is None else {'compensate_lag': lag_features,
                                             'feasible': lag_features}
-    return BipPolicyConfig(filter=FilterConfig(phase_accel_noise=q, max_rollout_samples=300),
-                           **feat)
+    fields = {'phase_accel_noise': q, 'max_rollout_samples': 300, **(filter_overrides or {})}
+    return BipPolicyConfig(filter=FilterConfig(**fields), **feat)
 
 
 def run_bip_core(model, sim, partners: list, infos: list, duration_s: float, q: float,
-                 seed: int, lag_features: bool | None = None) -> BipRun:
+                 seed: int, lag_features: bool | None = None,
+                 filter_overrides: dict | None = None) -> BipRun:
     """The BIP interactions on the core simulator (``sim.closed_loop.BipPolicy``);
-    ``lag_features`` switches lag compensation + feasibility (None: the graph's defaults)."""
+    ``lag_features`` switches lag compensation + feasibility (None: the graph's defaults),
+    ``filter_overrides``: :func:`core_policy_config`'s."""
     from bip_ros.sim.closed_loop import BipPolicy
     from bip_ros.sim.protocol import run_interactions
-    policies = [BipPolicy(model, sim.muscles, core_policy_config(q, lag_features))
+    policies = [BipPolicy(model, sim.muscles,
+                          core_policy_config(q, lag_features, filter_overrides))
                 for _ in partners]
     recs = run_interactions(partners, policies, duration_s, sim=sim, seed=seed + 2, infos=infos)
     return BipRun(recs, [pol.history for pol in policies])
@@ -162,10 +167,15 @@ def collect_interactions(static: list, bip: BipRun, partners: list,
 
 def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | None,
                    log=None, graph: dict | None = None, out: Path | None = None,
-                   lag_features: bool | None = None) -> Experiment:
+                   lag_features: bool | None = None,
+                   filter_overrides: dict | None = None) -> Experiment:
     """Train, run the static and BIP tests; ``graph`` (``{'backend', 'limit'}``) runs the BIP
     and pause interactions through the node graph, ``limit`` keeping only the first ones
-    (bip then pause order)."""
+    (bip then pause order); ``filter_overrides``: ``FilterConfig`` fields of the core path's
+    filter (:func:`core_policy_config`; not with ``graph``, whose bip_node takes parameters)."""
+    if filter_overrides and graph is not None:
+        raise ValueError('filter_overrides apply to the core path only (graph: bip_node '
+                         'parameters)')
     from bip_ros.sim.closed_loop import DEFAULT_PHASE_ACCEL_NOISE
     from bip_ros.sim.protocol import Simulator
 
@@ -200,7 +210,7 @@ def run_experiment(size: ProtocolSize, seed: int, phase_accel_noise: float | Non
     with _timed(timings, key):
         if graph is None:
             run = run_bip_core(model, sim, partners, infos, size.duration_s, q, seed,
-                               lag_features)
+                               lag_features, filter_overrides)
         else:
             say(f'  {n_bip} BIP + {len(pairs) - n_bip} pause interactions through the node '
                 f'graph (~12 s each)')

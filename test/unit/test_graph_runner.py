@@ -43,6 +43,22 @@ def test_bip_node_runs_the_core_policy_settings(q):
     assert v['filter'] == 'ekf'          # BipPolicy runs the EKF
 
 
+def test_filter_overrides_reach_the_core_filter_only():
+    """A benchmark's FilterConfig fields reach the core path's filter on top of the report's
+    own; the graph path refuses them (its bip_node takes parameters, not a config)."""
+    from bip_ros.experiment.run import run_experiment
+    from bip_ros.experiment.settings import QUICK
+    base = core_policy_config(1e-3).filter
+    cfg = core_policy_config(1e-3, filter_overrides={'onset_tempo': not base.onset_tempo,
+                                                     'max_rollout_samples': 50}).filter
+    assert cfg.onset_tempo is (not base.onset_tempo) and cfg.max_rollout_samples == 50
+    assert cfg.phase_accel_noise == base.phase_accel_noise == 1e-3
+    assert core_policy_config(1e-3, filter_overrides={}).filter == base
+    with pytest.raises(ValueError, match='core path only'):
+        run_experiment(QUICK, 0, None, graph={'backend': 'sim'},
+                       filter_overrides={'onset_tempo': False})
+
+
 def _window(phase_lead_s: float = 0.002, active=None) -> GraphWindow:
     """A window whose hand moves linearly, each hand sample followed by a phase row stamped
     with it (as bip_node does) that the monitor receives ``phase_lead_s`` before the hand
