@@ -70,6 +70,32 @@ def test_rollout_with_per_dof_bases_matches_the_dense_reference(demos, n_basis):
     np.testing.assert_allclose(o_now, r.observed[0], rtol=1e-12)
 
 
+@pytest.mark.parametrize('n_basis', [[6, 6, 8, 10, 8], [6, 7, 8, 8, 8], [8, 8, 8, 8, 8]],
+                         ids=['ctl-groups', 'obs-groups', 'one-basis'])
+def test_observed_rollout_is_the_one_at_the_time_of_the_rollout(demos, n_basis):
+    """The observed roll-out is computed when first read: it is the filter's prediction at
+    the time of the roll-out (the dense reference then), not after later updates, and the
+    same object on every read."""
+    model = BipModel.train(demos[0], slice(0, 2), n_basis=n_basis, sample_rate_hz=RATE)
+    cfg = FilterConfig(full_covariance=True)
+    fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
+    y, _ = sample_demo(90, np.array([1.2, 0.8]), demos[1], np.random.default_rng(3))
+    feed(fast, dense, y, 20)
+    r = fast.rollout(n_samples=7)
+    want = [dense_curve(model, dense.mu, d, r.phases) for d in model.observed_idx]
+    for k in range(20, 30):                     # the weights move on
+        fast.assimilate(y[k, :2], 1.0 / RATE)
+    assert not np.allclose(fast.rollout(n_samples=7).observed, np.column_stack(want))
+    for j in range(model.observed_idx.size):
+        np.testing.assert_allclose(r.observed[:, j], want[j], rtol=1e-9, atol=1e-9)
+    assert r.observed is r.observed
+    moved = r.replace(controlled=r.controlled + 1.0)
+    np.testing.assert_array_equal(moved.observed, r.observed)
+    np.testing.assert_array_equal(moved.controlled, r.controlled + 1.0)
+    with pytest.raises(TypeError, match='no field'):
+        r.replace(speed=1.0)
+
+
 def test_measurement_noise_scale_multiplies_the_model_noise(model, demos):
     cfg = FilterConfig(full_covariance=True, measurement_noise_scale=4.0)
     fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
