@@ -91,11 +91,14 @@ def model():
     return BipModel.train(_rest_demos(), slice(0, 1), n_basis=12, sample_rate_hz=RATE)
 
 
-def _run(model, duration, onset_tempo, wait=1.0, which='ekf'):
+def _run(model, duration, onset_tempo, wait=1.0, which='ekf', renoise=False):
     """Phase velocities of a filter over a partner's reach of ``duration`` s, and the sample
-    at which the tempo was measured (None: never)."""
+    at which the tempo was measured (None: never); ``renoise``: the EKF is given its own
+    noise again first (``set_noise``)."""
     f = (BipFilter(model, FilterConfig(onset_tempo=onset_tempo)) if which == 'ekf' else
          EnsembleBipFilter(model, EnsembleConfig(onset_tempo=onset_tempo, ensemble_size=64)))
+    if renoise:
+        f.set_noise(f.phase_accel_noise, f.config.measurement_noise_scale)
     vs, at, measuring = [], None, False
     for k in range(int(RATE * (wait + duration))):
         t = k / RATE
@@ -126,6 +129,18 @@ def test_filter_raises_its_velocity_for_a_fast_partner_and_keeps_it_for_a_slow_o
     slow_off, _ = _run(model, 2.0 * prior_duration, False, which=which)
     assert at is not None
     np.testing.assert_allclose(slow_on, slow_off, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('onset_tempo', [True, False])
+def test_set_noise_keeps_the_onset_tempo_as_configured(model, onset_tempo):
+    """A filter given its noise again (``set_noise``: the state and the rules rebuilt) runs a
+    fast partner exactly as a fresh one: the tempo still measured when on, still not when
+    off."""
+    duration = 0.4 * (REACH[1] - REACH[0]) / model.phase_velocity_mean
+    fresh, at = _run(model, duration, onset_tempo)
+    again, at_again = _run(model, duration, onset_tempo, renoise=True)
+    assert (at is not None) is onset_tempo and at_again == at
+    np.testing.assert_array_equal(again, fresh)
 
 
 def test_onset_tempo_is_on_by_default_and_needs_the_still_hand_rules(model):

@@ -197,6 +197,39 @@ def test_pause_outlasting_the_deadline_is_an_arrival(model):
     assert filt.phase_velocity >= (1.0 - filt.phase) / (filt._t_end - filt.time) * (1 - 1e-9)
 
 
+@pytest.mark.parametrize('which', [0, 1])
+def test_the_arrivals_own_sample_learns_only_the_weights(model, which):
+    """Both filters (the rules are one function, ``rules.update_with_rules``): the sample at
+    which a pause times out is conditioned at a known phase (EKF ``known_phase``, eBIP
+    ``at_start``), every other update learns the phase too; the pause rule is given the
+    filter's phase std of the moment (its band below ``rest_phase``)."""
+    reg = rest_regions(model, 1e-3)
+    phase = 0.5 * (reg.onset_phase + reg.rest_phase)
+    filt = _filters(model, phase)[which]
+    filt._t_end = 1.0                                        # the demonstrations' end: 1 s
+    known, stds = [], []
+    update, observe = filt._update, filt._pause.observe
+
+    def record_update(y, flag):
+        known.append(bool(flag))
+        update(y, flag)
+
+    def record_observe(*args):
+        stds.append((args[5] if len(args) > 5 else None, filt.phase_std))
+        return observe(*args)
+
+    filt._update, filt._pause.observe = record_update, record_observe
+    y = _hand(model, phase)
+    timed_out_at = None
+    for k in range(60):
+        filt.assimilate(y, 0.0 if k == 0 else 1.0 / RATE)
+        if filt._pause.timed_out:
+            timed_out_at = len(known) - 1
+    assert timed_out_at is not None and filt.time > 1.0
+    assert known[timed_out_at] and known.count(True) == 1 and len(known) > timed_out_at + 1
+    assert stds and all(got == want for got, want in stds)
+
+
 # ---------------------------------------------------------------- partial observation
 @pytest.fixture(scope='module')
 def stroke():
