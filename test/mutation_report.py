@@ -59,6 +59,8 @@ MODULES = [
      PAUSE),
     ('onset tempo (core/tempo.py OnsetTempo, tempo_levels, tempo_step, _d2)',
      'bip_ros/core/tempo.py.meta', TEMPO),
+    ('temporal rules around an update (core/rules.py)', 'bip_ros/core/rules.py.meta',
+     ['bip_ros.core.rules.*']),
 ]
 
 # mutmut's exit-code meaning (mutmut/stats.py); anything else is "suspicious".

@@ -96,6 +96,13 @@ def test_observed_rollout_is_the_one_at_the_time_of_the_rollout(demos, n_basis):
         r.replace(speed=1.0)
 
 
+def test_rollout_repr_says_its_size_and_phase_span():
+    from bip_ros.core.rollout import Rollout
+    r = Rollout(np.array([0.25, 0.5, 1.0]), np.zeros(3), np.zeros((3, 4)), None,
+                lambda: np.zeros((3, 2)))
+    assert repr(r) == 'Rollout(3 samples, phase 0.250..1.000, 4 controlled DoFs)'
+
+
 def test_measurement_noise_scale_multiplies_the_model_noise(model, demos):
     cfg = FilterConfig(full_covariance=True, measurement_noise_scale=4.0)
     fast, dense = BipFilter(model, cfg), DenseEkf(model, cfg)
