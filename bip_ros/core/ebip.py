@@ -419,7 +419,6 @@ class EnsembleBipFilter:
         n = phases.shape[0]
         mean_o, mean_c = self._mu[2:n_a], self._mu[n_a:]
         ctl = np.empty((n, self._ctl.size))
-        obs = np.empty((n, self._obs.size))
         std = np.empty((n, self._ctl.size)) if with_std else None
         cache: dict = {}
         for basis, cols, widx in self._ctl_groups:
@@ -432,13 +431,19 @@ class EnsembleBipFilter:
                 blocks = np.einsum('ekb,ekc->kbc', D, D) / (self._E - 1)
                 var = np.einsum('nb,kbc,nc->nk', Phi, blocks, Phi, optimize=True)
                 std[:, cols] = np.sqrt(np.maximum(var, 0.0))
-        for basis, cols, widx in self._obs_groups:
-            Phi = cache.get(basis)
-            if Phi is None:
-                Phi = cache[basis] = basis.values(phases)
-            obs[:, cols] = Phi @ mean_o[widx].T
         ctl = m.offset[self._ctl] + m.scale[self._ctl] * ctl
-        obs = m.offset[self._obs] + m.scale[self._obs] * obs
         if with_std:
             std *= m.scale[self._ctl]
-        return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std, observed=obs)
+        mean_o = mean_o.copy()                # the observed roll-out, when asked (display)
+
+        def observed() -> np.ndarray:
+            obs = np.empty((n, self._obs.size))
+            for basis, cols, widx in self._obs_groups:
+                Phi = cache.get(basis)
+                if Phi is None:
+                    Phi = cache[basis] = basis.values(phases)
+                obs[:, cols] = Phi @ mean_o[widx].T
+            return m.offset[self._obs] + m.scale[self._obs] * obs
+
+        return Rollout(phases=phases, times=times, controlled=ctl, controlled_std=std,
+                       observed=observed)

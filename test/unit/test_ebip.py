@@ -173,6 +173,23 @@ def test_demonstration_weights_seed_the_members(synthetic):
 
 
 # ---------------------------------------------------------------- interface
+@pytest.mark.parametrize('kind', ['ekf', 'ebip'])
+def test_observed_rollout_read_late_is_the_one_at_the_rollout(synthetic, kind):
+    """Both filters compute the observed roll-out when it is first read: read after more
+    updates, it is still the prediction of the roll-out's time (and the hand at the current
+    phase, ``state_at_phase``, is its first row)."""
+    model, _, y = synthetic
+    f = make_filter(model, kind, **({'ensemble_size': 32} if kind == 'ebip' else {}))
+    replay([f], y, 20)
+    late, now = f.rollout(n_samples=9), f.rollout(n_samples=9)
+    want = now.observed.copy()
+    np.testing.assert_allclose(f.state_at_phase()[1], want[0], rtol=1e-12)
+    for k in range(20, 30):
+        f.assimilate(y[k, :2], 1.0 / RATE)
+    assert not np.allclose(f.rollout(n_samples=9).observed, want)
+    np.testing.assert_array_equal(late.observed, want)
+
+
 def _public(cls):
     return {n for n, _ in inspect.getmembers(cls) if not n.startswith('_')}
 
