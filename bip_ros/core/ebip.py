@@ -50,7 +50,7 @@ from .filter_config import (check_shared_fields, default_stillness_false_alarm,
 from .model import BipModel
 from .pause import PauseWatch
 from .rollout import Rollout, basis_groups, rollout_grid
-from .rules import checked_observation, update_with_rules
+from .rules import TemporalFilter
 from .stillness import HeldSamples, replay_onset, rest_regions
 from .tempo import OnsetTempo, tempo_levels
 
@@ -93,7 +93,7 @@ class EnsembleConfig:
             raise ValueError(f'ensemble form must be one of {", ".join(FORMS)}, got {self.form!r}')
 
 
-class EnsembleBipFilter:
+class EnsembleBipFilter(TemporalFilter):
     """eBIP; the same calls as ``BipFilter``: :meth:`assimilate`, :meth:`rollout`, ..."""
 
     def __init__(self, model: BipModel, config: EnsembleConfig | None = None,
@@ -215,21 +215,6 @@ class EnsembleBipFilter:
         self._clip()
 
     @property
-    def phase(self) -> float:
-        return float(self._mu[0])
-
-    @property
-    def phase_velocity(self) -> float:
-        """The mean phase velocity; 0 while the filter waits for the hand to move
-        or holds a pause (:class:`bip_ros.core.pause.PauseWatch`)."""
-        return 0.0 if self.waiting or self.paused else float(self._mu[1])
-
-    @property
-    def paused(self) -> bool:
-        """Is the partner stopped in the reach (phase held)?"""
-        return self._pause is not None and self._pause.paused
-
-    @property
     def last_log_likelihood(self) -> float:
         """log N(z; h, S) of the last update's observation (0.0 before the first), ``h`` and
         ``S`` the mean and covariance of the members' predicted observations plus the
@@ -300,10 +285,9 @@ class EnsembleBipFilter:
             h[:, rows] = np.einsum('eb,ekb->ek', V, w_obs[:, widx])
         return h
 
-    def update(self, y_obs: np.ndarray) -> None:
-        """Ensemble update with the observed DoFs (data units, model's observed order),
-        inside the temporal rules (:func:`bip_ros.core.rules.update_with_rules`)."""
-        update_with_rules(self, self._mu, checked_observation(y_obs, self._z_off.shape[0]))
+    def _head(self) -> np.ndarray:
+        """The mean vector the rules read, phase and phase velocity first."""
+        return self._mu
 
     def _update(self, y: np.ndarray, at_start: bool) -> None:
         """The ensemble update with a checked observation; ``at_start``: every member's

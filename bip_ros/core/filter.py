@@ -53,12 +53,12 @@ from .filter_config import (FilterConfig, innovation_log_likelihood, process_noi
 from .model import BipModel
 from .pause import PauseWatch
 from .rollout import Rollout, basis_groups, rollout_grid
-from .rules import checked_observation, update_with_rules
+from .rules import TemporalFilter
 from .stillness import HeldSamples, RestRegions, replay_onset, rest_regions
 from .tempo import OnsetTempo, tempo_levels
 
 
-class BipFilter:
+class BipFilter(TemporalFilter):
     """Structured EKF; feed it observed DoFs with :meth:`assimilate`, ask :meth:`rollout`."""
 
     def __init__(self, model: BipModel, config: FilterConfig | None = None) -> None:
@@ -159,21 +159,6 @@ class BipFilter:
         self._t_end = self._rest.end_time(0.0, float(self._mu_a[0]), m.phase_velocity_mean)
 
     @property
-    def phase(self) -> float:
-        return float(self._mu_a[0])
-
-    @property
-    def phase_velocity(self) -> float:
-        """The phase velocity estimate; 0 while the filter waits for the hand to move
-        or holds a pause (:class:`bip_ros.core.pause.PauseWatch`)."""
-        return 0.0 if self.waiting or self.paused else float(self._mu_a[1])
-
-    @property
-    def paused(self) -> bool:
-        """Is the partner stopped in the reach (phase held)?"""
-        return self._pause is not None and self._pause.paused
-
-    @property
     def last_log_likelihood(self) -> float:
         """log N(z; h, S) of the last update's observation (0.0 before the first): from its
         whitened innovation ``r = L^-1 (z - h)`` and ``S = L L'``, computed when asked."""
@@ -236,10 +221,9 @@ class BipFilter:
         self.time += dt                      # the end-rest floor at the new clock
         self._clip()
 
-    def update(self, y_obs: np.ndarray) -> None:
-        """Measurement update with the observed DoFs (data units, model's observed order),
-        inside the temporal rules (:func:`bip_ros.core.rules.update_with_rules`)."""
-        update_with_rules(self, self._mu_a, checked_observation(y_obs, self._z_off.shape[0]))
+    def _head(self) -> np.ndarray:
+        """The mean vector the rules read, phase and phase velocity first."""
+        return self._mu_a
 
     def _update(self, y: np.ndarray, known_phase: bool) -> None:
         """The EKF update with a checked observation; ``known_phase``: the phase column of

@@ -16,7 +16,9 @@
 
 :func:`update_with_rules` reads and sets the attributes both filters share (``waiting``,
 ``_held``, ``_tempo``, ``_pause``, ``_rest``, ``_t_end``, ``_end_ref``, ``_end_still``,
-``time``) and calls their ``_start_at_onset``, ``_end_score`` and ``_update``.
+``time``) and calls their ``_start_at_onset``, ``_end_score`` and ``_update``;
+:class:`TemporalFilter`, the base class of both, gives them ``update`` and the phase, phase
+velocity and pause flag the rules report.
 """
 from __future__ import annotations
 
@@ -27,7 +29,7 @@ import numpy as np
 from .stillness import arrive
 from .tempo import OnsetTempo, tempo_step
 
-__all__ = ['checked_observation', 'update_with_rules']
+__all__ = ['checked_observation', 'update_with_rules', 'TemporalFilter']
 
 
 def checked_observation(y_obs, n: int) -> np.ndarray:
@@ -70,3 +72,33 @@ def update_with_rules(filt, mu: np.ndarray, y: np.ndarray) -> None:
         tempo_step(filt, mu, y)          # the partner's own tempo (tempo.OnsetTempo)
     if filt._pause is not None:
         filt._pause.updated(filt.phase)
+
+
+class TemporalFilter:
+    """The base class of both BIP filters: :meth:`update` through the rules, and the phase,
+    phase velocity and pause flag they report. A filter supplies ``_head()`` (its mean
+    vector, phase and phase velocity first), ``_z_off`` (one entry per observed DoF) and what
+    :func:`update_with_rules` uses."""
+
+    def _head(self) -> np.ndarray:
+        raise NotImplementedError
+
+    @property
+    def phase(self) -> float:
+        return float(self._head()[0])
+
+    @property
+    def phase_velocity(self) -> float:
+        """The phase velocity estimate; 0 while the filter waits for the hand to move
+        or holds a pause (:class:`bip_ros.core.pause.PauseWatch`)."""
+        return 0.0 if self.waiting or self.paused else float(self._head()[1])
+
+    @property
+    def paused(self) -> bool:
+        """Is the partner stopped in the reach (phase held)?"""
+        return self._pause is not None and self._pause.paused
+
+    def update(self, y_obs: np.ndarray) -> None:
+        """Measurement update with the observed DoFs (data units, model's observed order),
+        inside the temporal rules (:func:`update_with_rules`)."""
+        update_with_rules(self, self._head(), checked_observation(y_obs, self._z_off.shape[0]))
