@@ -63,6 +63,12 @@ def _graph_markdown(gi: dict) -> list[str]:
            '(`--graph-limit`): groups that are missing make their claims "not testable".'
            if gi.get('limit') else '')
     bad = {k: v for k, v in gi['exit_codes'].items() if v not in (0, None)}
+    restarts = gi.get('restarts') or []
+    again = (f' **Restarted {len(restarts)} time(s)** after pam_driver latched its e-stop '
+             '(an operator releases it on the robot): '
+             + '; '.join(f'interaction {r["interaction"]} ({r["label"]}), run again on a '
+                         f'fresh graph: {r["faults"]}' for r in restarts)
+             + '.' if restarts else '')
     return [
         f'- **Runner: the ROS node graph.** The {n} BIP/pause interactions ran one after the '
         f'other through one running graph ({", ".join(gi["nodes"])} as processes, '
@@ -82,7 +88,7 @@ def _graph_markdown(gi: dict) -> list[str]:
         f'the smoother node also rate-limits (`max_rate_fraction`). The static scenarios '
         f'are open loop (no BIP) and stay on the core simulator. Shutdown: '
         f'{"clean" if not bad else "exit codes " + json.dumps(bad)}; logs: `graph/logs`.'
-        + lim]
+        + again + lim]
 
 
 def _command(summary: dict, gi: dict | None) -> str:

@@ -1,6 +1,7 @@
 """``bip-ros report --graph``: scenarios one after the other through one running node graph.
 
-The graph (``graph.handshake.start_graph``) is started once. Per scenario:
+The graph (``graph.handshake.start_graph``) is started once (again after a latched e-stop,
+below). Per scenario:
 
 1. ``/bip_node/reset`` ends the previous interaction; the smoother glides the robot back to
    rest; we wait until the measured pressures are within ``rest_tol_pa`` of rest;
@@ -13,6 +14,16 @@ The graph (``graph.handshake.start_graph``) is started once. Per scenario:
    window are copied into a ``GraphWindow`` and handed to the caller's ``convert``; a
    scenario it reports a problem for is retried ``retries`` times.
 
+A latched e-stop of pam_driver (its ``safety`` diagnostics in state ``estop``) ends every
+later interaction of that graph, and only an operator may release it (``~/reset_estop``
+wants the operator token): a scenario after whose window the e-stop is latched (its data is
+not the interaction's) stops the graph and starts a fresh one (logs of the new one in
+``<log_dir>/restart<N>``), at most ``max_restarts`` times, and runs the scenario again. Each
+restart is recorded (``info['restarts']``: the scenario and the driver's faults) and logged.
+On this 2-core VM a stall of over 0.1 s in the valve command stream made sim_plant's device
+watchdog vent and the driver's plant check latch the e-stop once in the report's 72 graph
+interactions.
+
 What the windows become (a ``Recording`` and a ``PolicyHistory``) is the experiment's
 business (``bip_ros.experiment.graph_runner``). Imports rclpy (through bip_ros.graph).
 """
@@ -20,12 +31,14 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ['GraphWindow', 'ScenarioTiming', 'GraphScenarioRun', 'run_scenarios']
+__all__ = ['GraphWindow', 'ScenarioTiming', 'GraphScenarioRun', 'run_scenarios',
+           'EstopLatched', 'estop_latched']
 
 
 @dataclass(frozen=True)
@@ -59,6 +72,21 @@ class ScenarioTiming:
     rest_tol_pa: float = 5000.0    # robot back at rest between interactions
     rest_timeout_s: float = 10.0
     retries: int = 1
+    max_restarts: int = 2          # fresh graphs after a latched e-stop (module doc)
+
+
+class EstopLatched(RuntimeError):
+    """pam_driver's e-stop is latched: this graph can run no more interactions."""
+
+
+def estop_latched(mon) -> str | None:
+    """The driver's faults while its e-stop is latched (its last ``safety`` diagnostics),
+    else None."""
+    with mon.lock:
+        safety = dict(mon.diag.get('pam_driver: safety', {}))
+    if safety.get('state') != 'estop':
+        return None
+    return safety.get('faults') or 'e-stop latched'
 
 
 @dataclass
@@ -176,12 +204,35 @@ def _one_scenario(g, mon, cl, text_at: Callable[[float], str], duration_s: float
         cl.call(cl.start, '/bip_node/start')
         time.sleep(max(t0 + duration_s + timing.tail_s - time.time(), 0.0))
         value, problem = convert(_snapshot(mon, t0, t_call, duration_s, mon.names or names))
+        latched = estop_latched(mon)        # latched in this window: its data is not usable
+        if latched:
+            say(f'  graph {tag}: pam_driver e-stop latched ({latched})'
+                + (f'; {problem}' if problem else ''))
+            raise EstopLatched(latched)
         if problem is None:
             return value, {'start_delay_s': t_call - t0, 'rest_deviation_pa': dev,
                            'attempts': attempt + 1}
         say(f'  graph {tag}: {problem}' + ('; retrying' if attempt < timing.retries else ''))
     raise RuntimeError(f'interaction {label} failed through the graph: {problem}; logs in '
                        f'{g.log_dir}')
+
+
+def _start(start_graph, run):
+    """Start a graph and its monitor (``graph.handshake.start_graph``) and wait until the
+    monitor has matched bip_node's publishers; ``(graph, monitor, service clients)``."""
+    g, mon = start_graph(run)
+    try:
+        cl = _Clients(mon)
+        # the monitor must have matched bip_node's publishers before the first interaction
+        # (the first full run lost interaction 1's /bip/phase to discovery and retried it)
+        topics = ('/bip/phase', '/bip/trajectory', '/pam/reference', '/pam/state')
+        mon.wait_for(lambda m: all(m.node.count_publishers(t) > 0 for t in topics), 20.0)
+        time.sleep(0.5)
+    except BaseException:
+        mon.close()
+        g.stop()
+        raise
+    return g, mon, cl
 
 
 def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, rest_pa,
@@ -199,35 +250,55 @@ def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, res
     rest = np.asarray(rest_pa, float)
     t_start = time.perf_counter()
     say(f'  starting the node graph (backend {run.backend}, logs in {run.log_dir}) ...')
-    g, mon = start_graph(run)
+    g, mon, cl = _start(start_graph, run)
     startup_s = time.perf_counter() - t_start
     say(f'  graph up on ROS_DOMAIN_ID={g.domain_id} ({startup_s:.1f} s)')
-    values, stats = [], []
+    values, stats, restarts = [], [], []
     exits: dict = {}
     try:
-        cl = _Clients(mon)
-        # the monitor must have matched bip_node's publishers before the first interaction
-        # (the first full run lost interaction 1's /bip/phase to discovery and retried it)
-        topics = ('/bip/phase', '/bip/trajectory', '/pam/reference', '/pam/state')
-        mon.wait_for(lambda m: all(m.node.count_publishers(t) > 0 for t in topics), 20.0)
-        time.sleep(0.5)
-        for j, (partner, label) in enumerate(scenarios):
+        j = 0
+        while j < len(scenarios):
+            partner, label = scenarios[j]
             t_i = time.perf_counter()
             tag = f'{j + 1}/{len(scenarios)} {label}'
-            value, st = _one_scenario(
-                g, mon, cl, lambda t0, p=partner: json.dumps({'partner': p, 'start_time': t0}),
-                duration_s, rest, names, timing, lambda w, j=j: convert(j, w), tag,
-                f'{j + 1} ({label})', say)
+            try:
+                value, st = _one_scenario(
+                    g, mon, cl, lambda t0, p=partner: json.dumps({'partner': p,
+                                                                  'start_time': t0}),
+                    duration_s, rest, names, timing, lambda w, j=j: convert(j, w), tag,
+                    f'{j + 1} ({label})', say)
+            except EstopLatched as exc:
+                if len(restarts) >= timing.max_restarts:
+                    raise RuntimeError(f'interaction {j + 1} ({label}): pam_driver e-stop '
+                                       f'latched ({exc}) after {len(restarts)} restart(s); '
+                                       f'logs in {g.log_dir}') from None
+                restarts.append({'interaction': j + 1, 'label': label, 'faults': str(exc),
+                                 'log_dir': str(g.log_dir)})
+                cl.destroy()
+                mon.close()
+                exits.update({f'{node} (before restart {len(restarts)})': code
+                              for node, code in g.stop().items()})
+                g = mon = None
+                run = replace(run, log_dir=(str(Path(run.log_dir) / f'restart{len(restarts)}')
+                                            if run.log_dir else None))
+                say(f'  graph {tag}: a fresh graph (restart {len(restarts)} of at most '
+                    f'{timing.max_restarts}; an e-stop is released only by an operator)')
+                g, mon, cl = _start(start_graph, run)
+                continue
             st['wall_s'] = time.perf_counter() - t_i
             values.append(value)
             stats.append(st)
             say(f'  graph {tag}: {describe(value) + " " if describe else ""}'
                 f'({st["wall_s"]:.1f} s, {time.perf_counter() - t_start:.0f} s so far)')
+            j += 1
         cl.destroy()
     finally:
-        mon.close()
-        exits = g.stop()
+        if mon is not None:
+            mon.close()
+        if g is not None:
+            exits = {**exits, **g.stop()}
     return GraphScenarioRun(values, stats, {
         'domain_id': g.domain_id, 'backend': run.backend, 'nodes': sorted(g.children),
         'startup_s': startup_s, 'elapsed_s': time.perf_counter() - t_start,
-        'exit_codes': exits, 'log_dir': str(g.log_dir), 'n_interactions': len(values)})
+        'exit_codes': exits, 'log_dir': str(g.log_dir), 'n_interactions': len(values),
+        'restarts': restarts})
