@@ -21,8 +21,8 @@ not the interaction's) stops the graph and starts a fresh one (logs of the new o
 ``<log_dir>/restart<N>``), at most ``max_restarts`` times, and runs the scenario again. Each
 restart is recorded (``info['restarts']``: the scenario and the driver's faults) and logged.
 On this 2-core VM a stall of over 0.1 s in the valve command stream made sim_plant's device
-watchdog vent and the driver's plant check latch the e-stop once in the report's 72 graph
-interactions.
+watchdog vent and the driver's plant check latch the e-stop once in each of two full runs of
+the report's 72 graph interactions (at interactions 39 and 10).
 
 What the windows become (a ``Recording`` and a ``PolicyHistory``) is the experiment's
 business (``bip_ros.experiment.graph_runner``). Imports rclpy (through bip_ros.graph).
@@ -206,7 +206,7 @@ def _one_scenario(g, mon, cl, text_at: Callable[[float], str], duration_s: float
         value, problem = convert(_snapshot(mon, t0, t_call, duration_s, mon.names or names))
         latched = estop_latched(mon)        # latched in this window: its data is not usable
         if latched:
-            say(f'  graph {tag}: pam_driver e-stop latched ({latched})'
+            say(f'  graph {tag}: pam_driver, e-stop latched: {latched}'
                 + (f'; {problem}' if problem else ''))
             raise EstopLatched(latched)
         if problem is None:
@@ -269,8 +269,8 @@ def run_scenarios(run, scenarios: list[tuple[dict, str]], duration_s: float, res
                     f'{j + 1} ({label})', say)
             except EstopLatched as exc:
                 if len(restarts) >= timing.max_restarts:
-                    raise RuntimeError(f'interaction {j + 1} ({label}): pam_driver e-stop '
-                                       f'latched ({exc}) after {len(restarts)} restart(s); '
+                    raise RuntimeError(f'interaction {j + 1} ({label}): pam_driver, e-stop '
+                                       f'latched: {exc}; after {len(restarts)} restart(s); '
                                        f'logs in {g.log_dir}') from None
                 restarts.append({'interaction': j + 1, 'label': label, 'faults': str(exc),
                                  'log_dir': str(g.log_dir)})
