@@ -144,6 +144,11 @@ def test_sigkill_mid_demonstration_then_resume(tmp_path):
     m = _manifest(session)
     by_id = {d['id']: d for d in m['demonstrations']}
     assert all(d['status'] == 'passed' for d in by_id.values()), by_id
-    assert by_id[interrupted]['attempts'] == 2
+    # the interrupted one once more; a driver fault that clears (reported as '  aborted: ...',
+    # e.g. a CPU stall at the fresh graph's start) costs one more attempt, and nothing else
+    aborted = r.stdout.count('\n  aborted: ')
+    assert by_id[interrupted]['attempts'] >= 2
+    assert (sum(d['attempts'] for d in by_id.values())
+            == first['attempts'] + 2 + (len(by_id) - 2) + aborted), (by_id, r.stdout[-3000:])
     assert any(p.name.endswith('.interrupted-1') for p in (session / 'aside').iterdir())
     assert os.path.isdir(session / by_id[interrupted]['bag'])
